@@ -1,0 +1,23 @@
+"""Surface meshes of the particle and their placement in the lab frame."""
+
+from bemsweep.geometry.mesh import Mesh
+from bemsweep.geometry.shapes import (
+    ellipsoid_mesh,
+    icosphere,
+    inclination_rotation,
+    place,
+    six_node_mesh,
+    spheroid,
+    spheroid_semi_axes,
+)
+
+__all__ = [
+    "Mesh",
+    "ellipsoid_mesh",
+    "icosphere",
+    "inclination_rotation",
+    "place",
+    "six_node_mesh",
+    "spheroid",
+    "spheroid_semi_axes",
+]

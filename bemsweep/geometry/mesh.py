@@ -1,0 +1,153 @@
+"""A closed six-node triangulated surface as plain arrays, with its per-element data.
+
+``nodes`` (Nn, 3) holds the ``n_vertices`` triangle corners first, then one node per
+edge; ``elements`` (Ne, 6) lists ``[v0, v1, v2, m01, m12, m20]`` counter-clockwise seen
+from outside, so the normal points out of the body.  A flat mesh is the same structure
+with chord midpoints; curved meshes put the edge nodes on the true surface.
+"""
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from bemsweep.errors import MeshError
+from bemsweep.quadrature import map_rule, triangle_rule
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    nodes: np.ndarray
+    elements: np.ndarray
+    n_vertices: int
+    curved: bool = True
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    # ------------------------------------------------------------ structure
+    @property
+    def n_elements(self):
+        return self.elements.shape[0]
+
+    @property
+    def vertices(self):
+        return self.nodes[: self.n_vertices]
+
+    @property
+    def triangles(self):
+        """Corner connectivity (Ne, 3)."""
+        return self.elements[:, :3]
+
+    @cached_property
+    def element_nodes(self):
+        """Node coordinates per element, (Ne, 6, 3), contiguous for the kernels."""
+        return np.ascontiguousarray(self.nodes[self.elements])
+
+    def moved(self, nodes):
+        """The same connectivity with new node positions (a displaced or moved body)."""
+        return Mesh(np.ascontiguousarray(nodes, dtype=float), self.elements, self.n_vertices, self.curved)
+
+    def transformed(self, rotation=np.eye(3), translation=np.zeros(3)):
+        """Rigid placement ``x -> rotation @ x + translation``."""
+        return self.moved(self.nodes @ np.asarray(rotation, float).T + np.asarray(translation, float))
+
+    # ------------------------------------------------------------ per-element data
+    def rule(self, degree=5):
+        """Points (Ne, Q, 3), unit normals (Ne, Q, 3) and weights w*J (Ne, Q) of a
+        degree-``degree`` rule on every element; cached per degree."""
+        key = ("rule", degree)
+        if key not in self._cache:
+            pts, w = triangle_rule(degree)
+            self._cache[key] = (pts, *map_rule(self.element_nodes, pts, w))
+        return self._cache[key][1:]
+
+    @cached_property
+    def areas(self):
+        return self.rule()[2].sum(axis=1)
+
+    @cached_property
+    def centroids(self):
+        """Surface point at the reference centroid of each element."""
+        X = self.element_nodes
+        # six-node shape functions at (1/3, 1/3): corners -1/9, edge nodes 4/9
+        return (-X[:, :3].sum(axis=1) + 4.0 * X[:, 3:].sum(axis=1)) / 9.0
+
+    @cached_property
+    def normals(self):
+        """Unit normal at the reference centroid of each element."""
+        X = self.element_nodes
+        # derivatives of the six-node map at (1/3, 1/3)
+        dxi = (-X[:, 0] + X[:, 1]) / 3.0 + 4.0 / 3.0 * (X[:, 4] - X[:, 5])
+        deta = (-X[:, 0] + X[:, 2]) / 3.0 + 4.0 / 3.0 * (X[:, 4] - X[:, 3])
+        n = np.cross(dxi, deta)
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+    @cached_property
+    def sizes(self):
+        """Longest corner-to-corner distance of each element."""
+        v = self.nodes[self.triangles]
+        e = np.stack([v[:, 1] - v[:, 0], v[:, 2] - v[:, 1], v[:, 0] - v[:, 2]], axis=1)
+        return np.linalg.norm(e, axis=2).max(axis=1)
+
+    @cached_property
+    def vertex_normals(self):
+        """Unit normals at the corners: the mean of the element normals there."""
+        nv = self.n_vertices
+        acc = np.zeros((nv, 3))
+        X = self.element_nodes
+        ref = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+        _, nrm, _ = map_rule(X, ref, np.ones(3))
+        for k in range(3):
+            np.add.at(acc, self.elements[:, k], nrm[:, k])
+        return acc / np.linalg.norm(acc, axis=1, keepdims=True)
+
+    # ------------------------------------------------------------ moments
+    @cached_property
+    def volume(self):
+        pts, nrm, w = self.rule(8)
+        return np.einsum("eq,eqd,eqd->", w, pts, nrm) / 3.0
+
+    @cached_property
+    def centroid(self):
+        """Volume centroid, from the divergence theorem ``int x_i dV = int x_i^2 n_i / 2``."""
+        pts, nrm, w = self.rule(8)
+        return 0.5 * np.einsum("eq,eqd,eqd->d", w, pts**2, nrm) / self.volume
+
+    @property
+    def min_height(self):
+        """Lowest z of the surface (the gap to the wall z = 0): nodes, then the curved
+        edges through a fine rule."""
+        pts, _, _ = self.rule(8)
+        return min(self.nodes[:, 2].min(), pts[..., 2].min())
+
+    # ------------------------------------------------------------ validation
+    def validate(self, wall=False, min_gap=0.0):
+        """Raise :class:`MeshError` for a surface that is not closed and consistently
+        oriented, has a degenerate element, or crosses the wall."""
+        tri = self.triangles
+        if tri.min() < 0 or self.elements.max() >= len(self.nodes):
+            raise MeshError("mesh.elements: node index out of range")
+        if not np.all(np.isfinite(self.nodes)):
+            raise MeshError("mesh.nodes: non-finite coordinates")
+        a = self.areas
+        scale = np.median(a)
+        bad = np.flatnonzero(~(a > 1e-8 * scale))
+        if bad.size:
+            raise MeshError(f"mesh: degenerate element {bad[0]} (area {a[bad[0]]:.3g}, median {scale:.3g})")
+        directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+        und = np.sort(directed, axis=1)
+        _, counts = np.unique(und, axis=0, return_counts=True)
+        if np.any(counts != 2):
+            raise MeshError(f"mesh: surface is not closed ({np.count_nonzero(counts == 1)} boundary edges)")
+        _, dcounts = np.unique(directed, axis=0, return_counts=True)
+        if np.any(dcounts != 1):
+            raise MeshError("mesh: inconsistent element orientation")
+        if not self.volume > 0:
+            raise MeshError("mesh: normals point inward (negative enclosed volume)")
+        if wall:
+            gap = self.min_height
+            if gap <= min_gap:
+                raise MeshError(
+                    f"wall.height: the surface reaches z = {gap:.4g}; it must stay above the wall "
+                    f"z = 0 (gap > {min_gap:g})"
+                )
+        return self

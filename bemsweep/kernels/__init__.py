@@ -1,0 +1,29 @@
+"""Numba kernels only: no I/O, no Python objects.  See :mod:`bemsweep.kernels.stokes`."""
+
+from bemsweep.kernels.stokes import (
+    blake_image,
+    blake_image_pressure,
+    blake_image_stress,
+    stokeslet,
+    stokeslet_pressure,
+    stokeslet_stress,
+    stokeslet_sum,
+    single_layer,
+    single_layer_image,
+    stress_flux,
+    stress_flux_image,
+)
+
+__all__ = [
+    "single_layer",
+    "single_layer_image",
+    "stress_flux",
+    "stress_flux_image",
+    "blake_image",
+    "blake_image_pressure",
+    "blake_image_stress",
+    "stokeslet",
+    "stokeslet_pressure",
+    "stokeslet_stress",
+    "stokeslet_sum",
+]

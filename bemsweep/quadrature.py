@@ -1,0 +1,184 @@
+"""Quadrature on (curved) triangles, shared by the fluid and the elastic operators.
+
+Reference triangle: ``(xi, eta)`` with ``xi, eta >= 0, xi + eta <= 1`` (area 1/2).
+Six-node elements store their nodes as ``[v0, v1, v2, m01, m12, m20]``; a flat element
+is the special case whose mid-edge nodes are the chord midpoints.
+
+Three rules, picked per (target, element) pair by :func:`bemsweep.operators.assemble`:
+- far: a fixed symmetric rule, precomputed per element;
+- near: adaptive midpoint subdivision until every leaf is ``near_ratio`` of its own size
+  away from the pole (the target, or its wall image);
+- singular: Duffy's map with the apex at the target, which cancels the ``1/r``.
+"""
+
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+_JIT = dict(cache=True, nogil=True, fastmath=True, error_model="numpy")
+
+
+def radon_rule():
+    """Radon's 7-point rule, exact to degree 5; weights sum to 1/2."""
+    s = np.sqrt(15.0)
+    a1, b1 = (6 - s) / 21, (9 + 2 * s) / 21
+    a2, b2 = (6 + s) / 21, (9 - 2 * s) / 21
+    w1, w2 = (155 - s) / 1200, (155 + s) / 1200
+    bary = [(1 / 3, 1 / 3, 9 / 40)]
+    for a, b, w in ((a1, b1, w1), (a2, b2, w2)):
+        bary += [(a, a, w), (a, b, w), (b, a, w)]
+    pts = np.array([(p, q) for p, q, _ in bary])
+    return pts, 0.5 * np.array([w for *_, w in bary])
+
+
+def collapsed_gauss_rule(n):
+    """Conical product of Gauss rules, ``n*n`` points, exact to degree ``2n - 2``."""
+    t, w = np.polynomial.legendre.leggauss(n)
+    t = 0.5 * (t + 1.0)
+    w = 0.5 * w
+    u, v = np.meshgrid(t, t, indexing="ij")
+    wu, wv = np.meshgrid(w, w, indexing="ij")
+    pts = np.column_stack([u.ravel(), (v * (1.0 - u)).ravel()])
+    return pts, (wu * wv * (1.0 - u)).ravel()
+
+
+def triangle_rule(degree):
+    """A rule exact for polynomials up to ``degree`` on the reference triangle."""
+    if degree < 1:
+        raise ValueError("quadrature degree must be >= 1")
+    if degree <= 5:
+        return radon_rule()
+    return collapsed_gauss_rule((degree + 3) // 2)
+
+
+def duffy_rule(apex, n):
+    """Rule for integrands ``~ 1/|x - apex|``: the triangle is cut into the sub-triangles
+    (apex, v_i, v_i+1) and each is mapped from the unit square with a Jacobian that
+    vanishes at the apex.  ``apex`` may be a corner, an edge point or an interior point.
+    """
+    t, w = np.polynomial.legendre.leggauss(n)
+    t = 0.5 * (t + 1.0)
+    w = 0.5 * w
+    u, v = np.meshgrid(t, t, indexing="ij")
+    wuv = np.outer(w, w) * u
+    corners = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    apex = np.asarray(apex, dtype=float)
+    pts, wts = [], []
+    for k in range(3):
+        a, b = corners[k], corners[(k + 1) % 3]
+        det = (a[0] - apex[0]) * (b[1] - apex[1]) - (a[1] - apex[1]) * (b[0] - apex[0])
+        if abs(det) < 1e-14:
+            continue  # apex on this edge: the sub-triangle is empty
+        p = apex + u[..., None] * ((a - apex) + v[..., None] * (b - a))
+        pts.append(p.reshape(-1, 2))
+        wts.append((wuv * abs(det)).ravel())
+    return np.vstack(pts), np.concatenate(wts)
+
+
+@dataclass(frozen=True)
+class QuadratureOptions:
+    """Accuracy knobs of the boundary integrals (all dimensionless)."""
+
+    far_degree: int = 5  # polynomial degree of the far-field rule
+    near_ratio: float = 3.0  # subdivide while distance < near_ratio * size
+    singular_order: int = 8  # Gauss points per direction in the Duffy rule
+    max_depth: int = 8  # subdivision levels at most (4**8 leaves)
+
+    def __post_init__(self):
+        checks = {
+            "far_degree": (self.far_degree >= 1, ">= 1"),
+            "near_ratio": (self.near_ratio >= 1.0, ">= 1"),
+            "singular_order": (self.singular_order >= 2, ">= 2"),
+            "max_depth": (0 <= self.max_depth <= 16, "in [0, 16]"),
+        }
+        for key, (ok, allowed) in checks.items():
+            if not ok:
+                from bemsweep.errors import InputError
+
+                raise InputError(f"quadrature.{key} = {getattr(self, key)!r}: must be {allowed}")
+
+
+# ---------------------------------------------------------------- numba core
+
+
+@nb.njit(**_JIT)
+def six_node_shape(xi, eta, N, dNxi, dNeta):
+    """Quadratic shape functions of the six-node triangle and their derivatives."""
+    L0 = 1.0 - xi - eta
+    N[0] = L0 * (2.0 * L0 - 1.0)
+    N[1] = xi * (2.0 * xi - 1.0)
+    N[2] = eta * (2.0 * eta - 1.0)
+    N[3] = 4.0 * L0 * xi
+    N[4] = 4.0 * xi * eta
+    N[5] = 4.0 * eta * L0
+    dNxi[0] = 1.0 - 4.0 * L0
+    dNxi[1] = 4.0 * xi - 1.0
+    dNxi[2] = 0.0
+    dNxi[3] = 4.0 * (L0 - xi)
+    dNxi[4] = 4.0 * eta
+    dNxi[5] = -4.0 * eta
+    dNeta[0] = 1.0 - 4.0 * L0
+    dNeta[1] = 0.0
+    dNeta[2] = 4.0 * eta - 1.0
+    dNeta[3] = -4.0 * xi
+    dNeta[4] = 4.0 * xi
+    dNeta[5] = 4.0 * (L0 - eta)
+
+
+@nb.njit(**_JIT)
+def map_point(X, xi, eta, x, n, scratch):
+    """Point ``x`` and unit normal ``n`` at ``(xi, eta)`` of the element with nodes ``X``
+    (6, 3); returns the area Jacobian.  ``scratch`` is a (5, 6) work array."""
+    N = scratch[0]
+    dxi = scratch[1]
+    deta = scratch[2]
+    t0 = scratch[3]
+    t1 = scratch[4]
+    six_node_shape(xi, eta, N, dxi, deta)
+    for d in range(3):
+        xd = 0.0
+        a = 0.0
+        b = 0.0
+        for k in range(6):
+            xd += N[k] * X[k, d]
+            a += dxi[k] * X[k, d]
+            b += deta[k] * X[k, d]
+        x[d] = xd
+        t0[d] = a
+        t1[d] = b
+    n[0] = t0[1] * t1[2] - t0[2] * t1[1]
+    n[1] = t0[2] * t1[0] - t0[0] * t1[2]
+    n[2] = t0[0] * t1[1] - t0[1] * t1[0]
+    J = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+    n[0] /= J
+    n[1] /= J
+    n[2] /= J
+    return J
+
+
+@nb.njit(**_JIT)
+def density_basis(order, xi, eta, phi):
+    """Density shape functions: order 0 is one constant, order 1 the three hat functions."""
+    if order == 0:
+        phi[0] = 1.0
+    else:
+        phi[0] = 1.0 - xi - eta
+        phi[1] = xi
+        phi[2] = eta
+
+
+@nb.njit(parallel=True, **_JIT)
+def map_rule(element_nodes, rule_pts, rule_w):
+    """Points, normals and weights (w * J) of one reference rule on every element."""
+    ne = element_nodes.shape[0]
+    q = rule_pts.shape[0]
+    pts = np.empty((ne, q, 3))
+    nrm = np.empty((ne, q, 3))
+    wts = np.empty((ne, q))
+    for e in nb.prange(ne):
+        scratch = np.empty((5, 6))
+        for k in range(q):
+            J = map_point(element_nodes[e], rule_pts[k, 0], rule_pts[k, 1], pts[e, k], nrm[e, k], scratch)
+            wts[e, k] = rule_w[k] * J
+    return pts, nrm, wts
