@@ -19,7 +19,7 @@ from bemsweep.kernels import single_layer, single_layer_image, stress_flux, stre
 from bemsweep.quadrature import (
     QuadratureOptions,
     density_basis,
-    duffy_rule,
+    singular_rule,
     map_point,
     triangle_rule,
 )
@@ -162,7 +162,7 @@ def assemble(kid, image_kid, targets, geom, sing, far, opts):
     ``kid`` and ``image_kid`` (NO_KERNEL: no wall) are literal kernel ids.
 
     Target ``i`` is singular on the elements ``sing_elem[sing_ptr[i]:sing_ptr[i+1]]``
-    at their local node ``sing_local``, where the Duffy rule ``sing_pts[local]`` applies.
+    at their local node ``sing_local``, where the singular rule ``sing_pts[local]`` applies.
     """
     literally(kid)
     literally(image_kid)
@@ -244,7 +244,7 @@ class Discretisation:
         else:
             raise InputError(f"density order {self.order!r}: must be 0 or 1")
         perm = np.argsort(owner, kind="stable")
-        rules = [duffy_rule(a, self.quadrature.singular_order) for a in apexes]
+        rules = [singular_rule(a, self.quadrature.singular_order) for a in apexes]
         # target i is singular on elements sing_elem[ptr[i]:ptr[i+1]] at local node sing_local
         self._singular = (
             np.concatenate([[0], np.cumsum(np.bincount(owner, minlength=self.ndof))]).astype(np.int64),

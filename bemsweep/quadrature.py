@@ -8,7 +8,7 @@ Three rules, picked per (target, element) pair by :func:`bemsweep.operators.asse
 - far: a fixed symmetric rule, precomputed per element;
 - near: adaptive midpoint subdivision until every leaf is ``near_ratio`` of its own size
   away from the pole (the target, or its wall image);
-- singular: Duffy's map with the apex at the target, which cancels the ``1/r``.
+- singular: polar coordinates about the target, which cancel the ``1/r``.
 """
 
 from dataclasses import dataclass
@@ -52,27 +52,41 @@ def triangle_rule(degree):
     return collapsed_gauss_rule((degree + 3) // 2)
 
 
-def duffy_rule(apex, n):
-    """Rule for integrands ``~ 1/|x - apex|``: the triangle is cut into the sub-triangles
-    (apex, v_i, v_i+1) and each is mapped from the unit square with a Jacobian that
-    vanishes at the apex.  ``apex`` may be a corner, an edge point or an interior point.
+def singular_rule(apex, n):
+    """Polar rule for integrands ``~ 1/|x - apex|`` (``n*n`` points per sub-triangle).
+
+    The triangle is cut into the sub-triangles (apex, v_i, v_i+1); on each, polar
+    coordinates about the apex with ``r = u * rho(theta)`` make ``r dr dtheta`` cancel
+    the singularity, and ``rho(theta) = d / cos(theta - theta_n)`` is smooth over the
+    angular range, so Gauss rules in ``u`` and ``theta`` converge fast even for an
+    interior apex.  ``apex`` may be a corner, an edge point or an interior point.
     """
     t, w = np.polynomial.legendre.leggauss(n)
     t = 0.5 * (t + 1.0)
     w = 0.5 * w
-    u, v = np.meshgrid(t, t, indexing="ij")
-    wuv = np.outer(w, w) * u
     corners = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
     apex = np.asarray(apex, dtype=float)
     pts, wts = [], []
     for k in range(3):
-        a, b = corners[k], corners[(k + 1) % 3]
-        det = (a[0] - apex[0]) * (b[1] - apex[1]) - (a[1] - apex[1]) * (b[0] - apex[0])
-        if abs(det) < 1e-14:
+        a, b = corners[k] - apex, corners[(k + 1) % 3] - apex
+        cross = a[0] * b[1] - a[1] * b[0]
+        if abs(cross) < 1e-14:
             continue  # apex on this edge: the sub-triangle is empty
-        p = apex + u[..., None] * ((a - apex) + v[..., None] * (b - a))
-        pts.append(p.reshape(-1, 2))
-        wts.append((wuv * abs(det)).ravel())
+        ta = np.arctan2(a[1], a[0])
+        dtheta = np.arctan2(cross, a @ b)  # signed angle from a to b
+        edge = b - a
+        normal = np.array([edge[1], -edge[0]]) / np.linalg.norm(edge)
+        d = a @ normal
+        if d < 0:
+            normal, d = -normal, -d
+        tn = np.arctan2(normal[1], normal[0])
+        theta = ta + dtheta * t
+        rho = d / np.cos(theta - tn)
+        uu, th = np.meshgrid(t, np.arange(n), indexing="ij")
+        r = uu * rho[th]
+        ang = theta[th]
+        pts.append((apex + np.stack([r * np.cos(ang), r * np.sin(ang)], -1)).reshape(-1, 2))
+        wts.append((np.outer(w, w) * uu * rho[th] ** 2 * abs(dtheta)).ravel())
     return np.vstack(pts), np.concatenate(wts)
 
 
@@ -82,7 +96,7 @@ class QuadratureOptions:
 
     far_degree: int = 5  # polynomial degree of the far-field rule
     near_ratio: float = 3.0  # subdivide while distance < near_ratio * size
-    singular_order: int = 8  # Gauss points per direction in the Duffy rule
+    singular_order: int = 8  # Gauss points per direction in the polar singular rule
     max_depth: int = 8  # subdivision levels at most (4**8 leaves)
 
     def __post_init__(self):

@@ -128,11 +128,17 @@ class Mesh:
             raise MeshError("mesh.elements: node index out of range")
         if not np.all(np.isfinite(self.nodes)):
             raise MeshError("mesh.nodes: non-finite coordinates")
-        a = self.areas
+        v = self.nodes[tri]
+        flat_n = 0.5 * np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+        a = np.linalg.norm(flat_n, axis=1)
         scale = np.median(a)
         bad = np.flatnonzero(~(a > 1e-8 * scale))
         if bad.size:
             raise MeshError(f"mesh: degenerate element {bad[0]} (area {a[bad[0]]:.3g}, median {scale:.3g})")
+        _, nrm, _ = self.rule(8)
+        inverted = np.flatnonzero(np.einsum("eqd,ed->eq", nrm, flat_n).min(axis=1) <= 0)
+        if inverted.size:
+            raise MeshError(f"mesh: inverted curved element {inverted[0]} (its normal turns against its corners)")
         directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
         und = np.sort(directed, axis=1)
         _, counts = np.unique(und, axis=0, return_counts=True)

@@ -1,0 +1,160 @@
+"""The rigid-particle solver against exact and published Stokes-flow results."""
+
+import numpy as np
+import pytest
+
+from bemsweep import reference as ref
+from bemsweep.errors import MeshError
+from bemsweep.fluid import RigidBodySolver
+from bemsweep.geometry import Mesh, ellipsoid_mesh, icosphere, inclination_rotation, place, spheroid
+from bemsweep.operators import Discretisation
+
+E_SHEAR = np.array([[0, 0, 0.5], [0, 0, 0], [0.5, 0, 0]])  # rate of strain of u = z e_x
+
+
+def sphere_solver(level, height=0.0, wall=False, elements="curved_linear"):
+    mesh = place(icosphere(level, curved=elements.startswith("curved")), height=height)
+    return RigidBodySolver(mesh, wall=wall, elements=elements)
+
+
+def drag_and_torque_errors(solver):
+    F = solver.resistance(velocity=[1.0, 0.0, 0.0]).force
+    T = solver.resistance(angular_velocity=[0.0, 0.0, 1.0]).torque
+    np.testing.assert_allclose(F[1:], 0.0, atol=1e-6 * 6 * np.pi)
+    np.testing.assert_allclose(T[:2], 0.0, atol=1e-6 * 8 * np.pi)
+    return abs(-F[0] / (6 * np.pi) - 1), abs(-T[2] / (8 * np.pi) - 1)
+
+
+@pytest.fixture(scope="module")
+def sphere_levels():
+    return {L: sphere_solver(L) for L in (1, 2, 3)}
+
+
+def test_sphere_drag_and_torque_at_1280_elements(sphere_levels):
+    drag, torque = drag_and_torque_errors(sphere_levels[3])
+    assert sphere_levels[3].mesh.n_elements == 1280
+    assert drag < 3e-3 and torque < 3e-3
+
+
+@pytest.mark.parametrize("elements", ["flat_constant", "curved_linear"])
+def test_sphere_drag_converges_at_least_second_order(elements, sphere_levels):
+    solvers = sphere_levels if elements == "curved_linear" else {L: sphere_solver(L, elements=elements) for L in (1, 2, 3)}
+    errs = np.array([drag_and_torque_errors(solvers[L]) for L in (1, 2, 3)])  # (level, [drag, torque])
+    # element size halves per level: order = log2(e_L / e_L+1)
+    orders = np.log2(errs[:-1] / errs[1:])
+    assert orders.min() >= 1.8, orders
+    if elements == "flat_constant":  # the classical scheme is O(h^2) and 1-4% off at 320 elements
+        assert 0.01 < errs[1].max() < 0.04
+
+
+def test_free_sphere_in_unbounded_shear(sphere_levels):
+    s = sphere_levels[3]
+    # off the origin, so that U = u_inf(x_c) is not zero by symmetry alone
+    moved = RigidBodySolver(s.mesh.transformed(translation=[0.3, -0.2, 0.7]))
+    m = moved.mobility(shear_rate=1.0)
+    np.testing.assert_allclose(m.angular_velocity, [0.0, 0.5, 0.0], atol=1e-6)
+    np.testing.assert_allclose(m.velocity, [0.7, 0.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(m.force, 0.0, atol=1e-10)
+    np.testing.assert_allclose(m.torque, 0.0, atol=1e-10)
+    # traction 5 mu E.n, relative RMS error
+    n = (moved.disc.targets - moved.center) / np.linalg.norm(moved.disc.targets - moved.center, axis=1, keepdims=True)
+    exact = 5.0 * n @ E_SHEAR
+    rms = np.sqrt(np.mean(np.sum((m.traction - exact) ** 2, axis=1)) / np.mean(np.sum(exact**2, axis=1)))
+    assert rms < 0.02
+    np.testing.assert_allclose(m.stresslet, 20.0 / 3.0 * np.pi * E_SHEAR, atol=2e-3 * 20 / 3 * np.pi * 0.5)
+
+
+def test_mobility_and_resistance_are_one_consistent_system(sphere_levels):
+    """Prescribing the mobility's (U, Omega) must give back zero force and torque, and
+    the resistance is linear in the motion: exact identities of the discrete system."""
+    s = RigidBodySolver(place(icosphere(2), height=1.8), wall=True)
+    m = s.mobility(shear_rate=1.0)
+    r = s.resistance(m.velocity, m.angular_velocity, shear_rate=1.0)
+    np.testing.assert_allclose(r.force, 0.0, atol=1e-9)
+    np.testing.assert_allclose(r.torque, 0.0, atol=1e-9)
+    np.testing.assert_allclose(r.traction, m.traction, atol=1e-9)
+    a = s.resistance([1, 0, 0], [0, 0.5, 0])
+    b = s.resistance([0, 0, 1], [0.2, 0, 0], shear_rate=1.0)
+    c = s.resistance([1, 0, 1], [0.2, 0.5, 0], shear_rate=1.0)
+    np.testing.assert_allclose(a.force + b.force, c.force, rtol=1e-10, atol=1e-10)
+
+
+def test_operator_is_assembled_once_per_geometry(monkeypatch):
+    calls = []
+    original = Discretisation.assemble
+    monkeypatch.setattr(Discretisation, "assemble", lambda self, *a, **k: calls.append(a) or original(self, *a, **k))
+    s = sphere_solver(1, height=2.0, wall=True)
+    s.mobility(1.0)
+    s.mobility(2.0)
+    s.resistance([1, 0, 0])
+    s.resistance([0, 0, 1], shear_rate=1.0)
+    assert len(calls) == 1
+
+
+@pytest.mark.parametrize("theta, phi", [(0.0, 0.0), (90.0, np.pi / 2)])
+def test_rigid_prolate_spheroid_rotates_at_jefferys_rate(theta, phi):
+    r = 0.5
+    mesh = place(spheroid("prolate", r, 3), inclination_rotation(theta))
+    m = RigidBodySolver(mesh).mobility(1.0)
+    expected = -ref.jeffery_rate(r, phi)  # d(theta)/dt = -Omega_y
+    assert m.angular_velocity[1] == pytest.approx(expected, rel=5e-3)
+    np.testing.assert_allclose(m.angular_velocity[[0, 2]], 0.0, atol=1e-6)
+
+
+def test_triaxial_ellipsoid_rotates_at_jefferys_rate():
+    # principal axes a (flow), b (vorticity), c (gradient): Omega_y = c^2 / (a^2 + c^2)
+    a, b, c = 1.6, 1.0, 0.7
+    m = RigidBodySolver(place(ellipsoid_mesh((a, b, c), 3))).mobility(1.0)
+    assert m.angular_velocity[1] == pytest.approx(c**2 / (a**2 + c**2), rel=5e-3)
+
+
+@pytest.fixture(scope="module")
+def wall_sphere_mobility():
+    """Free sphere in shear at h/a = cosh(1) = 1.5431 on levels 2-4."""
+    return {L: sphere_solver(L, 1.5431, wall=True).mobility(1.0) for L in (2, 3, 4)}
+
+
+def test_free_sphere_above_the_wall_is_converged_at_320_elements(wall_sphere_mobility):
+    v = {L: np.concatenate([m.velocity, m.angular_velocity]) for L, m in wall_sphere_mobility.items()}
+    # Richardson extrapolation with the observed order of the two finest pairs
+    p = np.log2(np.linalg.norm(v[2] - v[3]) / np.linalg.norm(v[3] - v[4]))
+    assert p > 2.0
+    limit = v[4] + (v[4] - v[3]) / (2**p - 1)
+    U, Om = limit[:3], limit[3:]
+    assert abs(v[2][0] / U[0] - 1) < 1e-3
+    assert abs(v[2][4] / Om[1] - 1) < 1e-3
+    # it translates with the flow, slower than u_inf(h) = h, and rotates slower than 1/2
+    assert 1.3 < U[0] < 1.5431 and 0.4 < Om[1] < 0.5
+
+
+@pytest.mark.parametrize("height", [3.7622, 1.5431])
+def test_brenner_sphere_approaching_the_wall(height):
+    F = sphere_solver(2, height, wall=True).resistance(velocity=[0, 0, -1]).force
+    assert F[2] / (6 * np.pi) == pytest.approx(ref.brenner_perpendicular(height), rel=5e-3)
+
+
+def test_faxen_sphere_parallel_to_the_wall():
+    F = sphere_solver(2, 10.0, wall=True).resistance(velocity=[1, 0, 0]).force
+    assert -F[0] / (6 * np.pi) == pytest.approx(ref.faxen_parallel(10.0), rel=2e-3)
+
+
+@pytest.mark.parametrize("height", sorted(ref.GOLDMAN_COX_BRENNER))
+def test_goldman_cox_brenner_fixed_sphere_in_shear(height):
+    Fstar, Tstar = ref.GOLDMAN_COX_BRENNER[height]
+    level = 3 if height < 1.5 else 2
+    r = sphere_solver(level, height, wall=True).resistance(shear_rate=1.0)
+    tol = 1e-2 if height < 1.5 else 3e-3
+    assert r.force[0] / (6 * np.pi * height) == pytest.approx(Fstar, rel=tol)
+    assert r.torque[1] / (4 * np.pi) == pytest.approx(Tstar, rel=tol)
+
+
+def test_bad_meshes_are_refused_with_a_clear_error():
+    with pytest.raises(MeshError, match="wall.height"):
+        sphere_solver(1, height=0.95, wall=True)
+    m = icosphere(1)
+    with pytest.raises(MeshError, match="not closed"):
+        RigidBodySolver(Mesh(m.nodes, m.elements[:-2], m.n_vertices))
+    nodes = m.nodes.copy()
+    nodes[m.elements[3, 2]] = nodes[m.elements[3, 0]]
+    with pytest.raises(MeshError, match="degenerate"):
+        RigidBodySolver(m.moved(nodes))
