@@ -90,6 +90,7 @@ def _integrate_points(kid, x, X, dofs, e, order, pts, wts, scale, row, buf):
         density_basis(order, pts[q, 0], pts[q, 1], phi[0])
         evaluate_kernel(kid, x, y, n, K, work)
         _accumulate(row, dofs, e, phi, 0, scale * wts[q] * J, K)
+    return pts.shape[0]
 
 
 @nb.njit(**_JIT)
@@ -106,6 +107,7 @@ def _integrate_adaptive(kid, x, pole, X, dofs, e, order, size, ratio, max_depth,
     stack[0, 5] = 1.0
     stack[0, 6] = 0.0
     top = 1
+    count = 0
     while top > 0:
         top -= 1
         a0, a1, b0, b1, c0, c1, depth = stack[top]
@@ -120,7 +122,7 @@ def _integrate_adaptive(kid, x, pole, X, dofs, e, order, size, ratio, max_depth,
                 t = base_pts[q, 1]
                 sub[q, 0] = a0 + s * (b0 - a0) + t * (c0 - a0)
                 sub[q, 1] = a1 + s * (b1 - a1) + t * (c1 - a1)
-            _integrate_points(kid, x, X, dofs, e, order, sub, base_w, 0.25**depth, row, buf)
+            count += _integrate_points(kid, x, X, dofs, e, order, sub, base_w, 0.25**depth, row, buf)
         else:
             ab0, ab1 = 0.5 * (a0 + b0), 0.5 * (a1 + b1)
             bc0, bc1 = 0.5 * (b0 + c0), 0.5 * (b1 + c1)
@@ -136,6 +138,7 @@ def _integrate_adaptive(kid, x, pole, X, dofs, e, order, size, ratio, max_depth,
                     stack[top, k] = ch[k]
                 stack[top, 6] = depth + 1.0
                 top += 1
+    return count
 
 
 @nb.njit(**_JIT)
@@ -146,6 +149,7 @@ def _integrate_far(kid, x, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, wo
             n[k] = far_nrm[e, q, k]
         evaluate_kernel(kid, x, y, n, K, work)
         _accumulate(row, dofs, e, far_phi, q, far_w[e, q], K)
+    return far_pts.shape[1]
 
 
 @nb.njit(**_JIT)
@@ -173,6 +177,7 @@ def assemble(kid, image_kid, targets, geom, sing, far, opts):
     nt = targets.shape[0]
     ne = X.shape[0]
     A = np.zeros((3 * nt, 3 * ndof))
+    evaluations = np.zeros(nt, dtype=np.int64)  # kernel calls per target, for the cost model
     for i in nb.prange(nt):
         x = targets[i]
         image = np.empty(3)
@@ -189,10 +194,11 @@ def assemble(kid, image_kid, targets, geom, sing, far, opts):
         row = A[3 * i : 3 * i + 3]
         lo = sing_ptr[i]
         hi = sing_ptr[i + 1]
+        count = 0
         for s in range(lo, hi):
             e = sing_elem[s]
             loc = sing_local[s]
-            _integrate_points(kid, x, X[e], dofs, e, order, sing_pts[loc], sing_w[loc], 1.0, row, buf)
+            count += _integrate_points(kid, x, X[e], dofs, e, order, sing_pts[loc], sing_w[loc], 1.0, row, buf)
         for e in range(ne):
             limit = ratio * sizes[e]
             singular = False
@@ -201,17 +207,18 @@ def assemble(kid, image_kid, targets, geom, sing, far, opts):
                     singular = True
             if not singular:
                 if _is_far(x, centroids, e, limit):
-                    _integrate_far(kid, x, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
+                    count += _integrate_far(kid, x, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
                 else:
-                    _integrate_adaptive(kid, x, x, X[e], dofs, e, order, sizes[e], ratio, max_depth,
+                    count += _integrate_adaptive(kid, x, x, X[e], dofs, e, order, sizes[e], ratio, max_depth,
                                         base_pts, base_w, row, buf, stack, sub)
             if image_kid != NO_KERNEL:
                 if _is_far(image, centroids, e, limit):
-                    _integrate_far(image_kid, x, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
+                    count += _integrate_far(image_kid, x, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
                 else:
-                    _integrate_adaptive(image_kid, x, image, X[e], dofs, e, order, sizes[e], ratio, max_depth,
+                    count += _integrate_adaptive(image_kid, x, image, X[e], dofs, e, order, sizes[e], ratio, max_depth,
                                         base_pts, base_w, row, buf, stack, sub)
-    return A
+        evaluations[i] = count
+    return A, evaluations
 
 
 @dataclass(eq=False)
@@ -303,10 +310,11 @@ class Discretisation:
         _, nrm, _ = self.mesh.rule(8)
         return self._project(nrm)
 
-    def assemble(self, operator, wall=False, targets=None):
+    def assemble(self, operator, wall=False, targets=None, count=False):
         """Matrix of the operator named in :data:`OPERATORS`, at the collocation points
         or at other ``targets`` (n, 3).  ``wall`` adds the image part; without it the
-        image kernel is never evaluated."""
+        image kernel is never evaluated.  With ``count``, also the number of kernel
+        evaluations it took."""
         q = self.quadrature
         m = self.mesh
         if targets is None:
@@ -318,4 +326,5 @@ class Discretisation:
         opts = (self.order, self.ndof, float(q.near_ratio), int(q.max_depth))
         kid, image = OPERATORS[operator]
         targets = np.ascontiguousarray(targets, dtype=float)
-        return assemble(kid, image if wall else NO_KERNEL, targets, geom, sing, far, opts)
+        A, evaluations = assemble(kid, image if wall else NO_KERNEL, targets, geom, sing, far, opts)
+        return (A, int(evaluations.sum())) if count else A

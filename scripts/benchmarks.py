@@ -1,0 +1,82 @@
+"""Timings behind scripts/bench; prints one table per benchmark."""
+
+import argparse
+import os
+import time
+
+import numba
+import numpy as np
+
+from bemsweep.fluid import RigidBodySolver
+from bemsweep.geometry import icosphere, place
+from bemsweep.kernels import stokeslet_sum
+
+
+def best_of(fun, repeat):
+    """Minimum wall time of ``repeat`` calls and the last result."""
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fun()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def mobility_table(levels, repeat):
+    print("\n## Rigid mobility solve (sphere at h = 2, curved_linear, dense LU)")
+    print(f"{'level':>5} {'elements':>8} {'unknowns':>8} {'wall':>5} {'assembly s':>10} {'LU s':>7} "
+          f"{'solve s':>8} {'total s':>8} {'iters':>6} {'kernel evals':>12} {'evals/s':>9}")
+    for level in levels:
+        mesh = place(icosphere(level), height=2.0)
+        for wall in (False, True):
+            solver = RigidBodySolver(mesh, wall=wall)
+            solver.disc.assemble("single_layer", wall=wall)  # compile / warm
+            t_asm, (_, evals) = best_of(lambda: solver.disc.assemble("single_layer", wall=wall, count=True), repeat)
+            solver.single_layer
+            n = solver.single_layer.shape[0] + 7
+            # the bordered system's build + factorisation, and one solve with it
+            t_lu, _ = best_of(lambda: type(solver).mobility_lu.func(solver), repeat)
+            solver.mobility_lu
+            t_solve, _ = best_of(lambda: solver.mobility(1.0), repeat)
+            total = t_asm + t_lu + t_solve
+            print(f"{level:5d} {mesh.n_elements:8d} {n:8d} {str(wall):>5} {t_asm:10.3f} {t_lu:7.3f} "
+                  f"{t_solve:8.4f} {total:8.3f} {'LU':>6} {evals:12.3g} {evals / t_asm:9.3g}")
+
+
+def stokeslet_table(n, repeat):
+    print(f"\n## Free-space Stokeslet sum, {n} sources = targets (self term skipped)")
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-1, 1, (n, 3))
+    f = rng.normal(size=(n, 3))
+    stokeslet_sum(x[:10], x, f, False)
+    t_ours, u = best_of(lambda: stokeslet_sum(x, x, f, False), repeat)
+    pairs = float(n) * (n - 1)
+    print(f"bemsweep.stokeslet_sum  {t_ours:8.4f} s  {pairs / t_ours:9.3g} pairs/s  ({numba.get_num_threads()} threads)")
+    try:
+        import fmm3dpy
+    except ImportError:
+        print("fmm3dpy not installed: pip install '.[bench]'")
+        return
+    src = np.ascontiguousarray(x.T)
+    sig = np.ascontiguousarray(f.T)
+    t_fmm, out = best_of(lambda: fmm3dpy.st3ddir(eps=1e-12, sources=src, stoklet=sig, targets=src, ifppregtarg=1), repeat)
+    v = out.pottarg.reshape(3, n).T
+    scale = np.vdot(v, u) / np.vdot(v, v)  # fmm3d's normalisation of G differs by a constant
+    err = np.abs(scale * v - u).max() / np.abs(u).max()
+    print(f"fmm3dpy.st3ddir         {t_fmm:8.4f} s  {pairs / t_fmm:9.3g} pairs/s  "
+          f"(OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')})")
+    print(f"speed-up {t_fmm / t_ours:.2f}x; same sum: max rel. difference {err:.1e} after the constant {scale:.4g}")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="levels 2-3 only, one repeat")
+    args = ap.parse_args()
+    repeat = 1 if args.quick else 3
+    print(f"numba threads: {numba.get_num_threads()}, cores: {os.cpu_count()}")
+    mobility_table((2, 3) if args.quick else (2, 3, 4), repeat)
+    stokeslet_table(8000, repeat)
+
+
+if __name__ == "__main__":
+    main()
