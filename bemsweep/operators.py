@@ -15,7 +15,14 @@ import numpy as np
 from numba import literally
 
 from bemsweep.errors import InputError
-from bemsweep.kernels import single_layer, single_layer_image, stress_flux, stress_flux_image
+from bemsweep.kernels import (
+    coulomb,
+    kelvin_traction,
+    single_layer,
+    single_layer_image,
+    stress_flux,
+    stress_flux_image,
+)
 from bemsweep.quadrature import (
     QuadratureOptions,
     density_basis,
@@ -33,11 +40,15 @@ SINGLE_LAYER = 0  # G_ij(x, y): velocity at x of a point force at y
 SINGLE_LAYER_IMAGE = 1  # the Blake image part of G^W(x, y)
 STRESS_FLUX = 2  # T_ijk(y, x) n_k(y): stress on the surface of a point force at x
 STRESS_FLUX_IMAGE = 3
+COULOMB = 4  # delta_ij / |x - y|
+KELVIN_TRACTION = 5  # T_ij(x, y; n(y)), strongly singular: its diagonal comes from rigid modes
 NO_KERNEL = -1
 #: operator name -> (kernel id, its wall image id)
 OPERATORS = {
     "single_layer": (SINGLE_LAYER, SINGLE_LAYER_IMAGE),
     "stress_flux": (STRESS_FLUX, STRESS_FLUX_IMAGE),
+    "coulomb": (COULOMB, NO_KERNEL),
+    "kelvin_traction": (KELVIN_TRACTION, NO_KERNEL),
 }
 
 #: element types: name -> (curved geometry, density order)
@@ -45,6 +56,7 @@ ELEMENT_TYPES = {
     "flat_constant": (False, 0),
     "flat_linear": (False, 1),
     "curved_linear": (True, 1),
+    "curved_quadratic": (True, 2),
 }
 DEFAULT_ELEMENTS = "curved_linear"
 
@@ -57,16 +69,20 @@ def element_type(name):
 
 
 @nb.njit(**_JIT)
-def evaluate_kernel(kid, x, y, n, out, work):
+def evaluate_kernel(kid, x, y, n, params, out, work):
     """Kernel ``kid`` at one pair; with a literal ``kid`` the branches fold away."""
     if kid == SINGLE_LAYER:
-        single_layer(x, y, n, out, work)
+        single_layer(x, y, n, params, out, work)
     elif kid == SINGLE_LAYER_IMAGE:
-        single_layer_image(x, y, n, out, work)
+        single_layer_image(x, y, n, params, out, work)
     elif kid == STRESS_FLUX:
-        stress_flux(x, y, n, out, work)
+        stress_flux(x, y, n, params, out, work)
     elif kid == STRESS_FLUX_IMAGE:
-        stress_flux_image(x, y, n, out, work)
+        stress_flux_image(x, y, n, params, out, work)
+    elif kid == COULOMB:
+        coulomb(x, y, n, params, out, work)
+    elif kid == KELVIN_TRACTION:
+        kelvin_traction(x, y, n, params, out, work)
 
 
 @nb.njit(**_JIT)
@@ -82,19 +98,19 @@ def _accumulate(row, dofs, e, phi, q, c, K):
 
 
 @nb.njit(**_JIT)
-def _integrate_points(kid, x, X, dofs, e, order, pts, wts, scale, row, buf):
+def _integrate_points(kid, x, params, X, dofs, e, order, pts, wts, scale, row, buf):
     """Add the rule (pts, wts) on element e with nodes X; ``scale`` multiplies wts."""
     K, work, scratch, y, n, phi = buf
     for q in range(pts.shape[0]):
         J = map_point(X, pts[q, 0], pts[q, 1], y, n, scratch)
         density_basis(order, pts[q, 0], pts[q, 1], phi[0])
-        evaluate_kernel(kid, x, y, n, K, work)
+        evaluate_kernel(kid, x, y, n, params, K, work)
         _accumulate(row, dofs, e, phi, 0, scale * wts[q] * J, K)
     return pts.shape[0]
 
 
 @nb.njit(**_JIT)
-def _integrate_adaptive(kid, x, pole, X, dofs, e, order, size, ratio, max_depth, base_pts, base_w, row, buf,
+def _integrate_adaptive(kid, x, params, pole, X, dofs, e, order, size, ratio, max_depth, base_pts, base_w, row, buf,
                         stack, sub):
     """Midpoint subdivision of the reference triangle until each leaf lies ``ratio`` of
     its size away from ``pole``; the base rule on every leaf."""
@@ -122,7 +138,7 @@ def _integrate_adaptive(kid, x, pole, X, dofs, e, order, size, ratio, max_depth,
                 t = base_pts[q, 1]
                 sub[q, 0] = a0 + s * (b0 - a0) + t * (c0 - a0)
                 sub[q, 1] = a1 + s * (b1 - a1) + t * (c1 - a1)
-            count += _integrate_points(kid, x, X, dofs, e, order, sub, base_w, 0.25**depth, row, buf)
+            count += _integrate_points(kid, x, params, X, dofs, e, order, sub, base_w, 0.25**depth, row, buf)
         else:
             ab0, ab1 = 0.5 * (a0 + b0), 0.5 * (a1 + b1)
             bc0, bc1 = 0.5 * (b0 + c0), 0.5 * (b1 + c1)
@@ -142,12 +158,12 @@ def _integrate_adaptive(kid, x, pole, X, dofs, e, order, size, ratio, max_depth,
 
 
 @nb.njit(**_JIT)
-def _integrate_far(kid, x, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n):
+def _integrate_far(kid, x, params, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n):
     for q in range(far_pts.shape[1]):
         for k in range(3):
             y[k] = far_pts[e, q, k]
             n[k] = far_nrm[e, q, k]
-        evaluate_kernel(kid, x, y, n, K, work)
+        evaluate_kernel(kid, x, y, n, params, K, work)
         _accumulate(row, dofs, e, far_phi, q, far_w[e, q], K)
     return far_pts.shape[1]
 
@@ -159,7 +175,7 @@ def _is_far(pole, c, e, limit):
 
 
 @nb.njit(parallel=True, **_JIT)
-def assemble(kid, image_kid, targets, geom, sing, far, opts):
+def assemble(kid, image_kid, params, targets, geom, sing, far, opts):
     """Dense matrix A (3 n_targets, 3 ndof) with
     ``A[3i:3i+3, 3a:3a+3] = int K(x_i, y) phi_a(y) dS(y)`` (+ the image kernel).
 
@@ -198,7 +214,7 @@ def assemble(kid, image_kid, targets, geom, sing, far, opts):
         for s in range(lo, hi):
             e = sing_elem[s]
             loc = sing_local[s]
-            count += _integrate_points(kid, x, X[e], dofs, e, order, sing_pts[loc], sing_w[loc], 1.0, row, buf)
+            count += _integrate_points(kid, x, params, X[e], dofs, e, order, sing_pts[loc], sing_w[loc], 1.0, row, buf)
         for e in range(ne):
             limit = ratio * sizes[e]
             singular = False
@@ -207,18 +223,29 @@ def assemble(kid, image_kid, targets, geom, sing, far, opts):
                     singular = True
             if not singular:
                 if _is_far(x, centroids, e, limit):
-                    count += _integrate_far(kid, x, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
+                    count += _integrate_far(kid, x, params, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
                 else:
-                    count += _integrate_adaptive(kid, x, x, X[e], dofs, e, order, sizes[e], ratio, max_depth,
+                    count += _integrate_adaptive(kid, x, params, x, X[e], dofs, e, order, sizes[e], ratio, max_depth,
                                         base_pts, base_w, row, buf, stack, sub)
             if image_kid != NO_KERNEL:
                 if _is_far(image, centroids, e, limit):
-                    count += _integrate_far(image_kid, x, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
+                    count += _integrate_far(image_kid, x, params, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
                 else:
-                    count += _integrate_adaptive(image_kid, x, image, X[e], dofs, e, order, sizes[e], ratio, max_depth,
+                    count += _integrate_adaptive(image_kid, x, params, image, X[e], dofs, e, order, sizes[e], ratio, max_depth,
                                         base_pts, base_w, row, buf, stack, sub)
         evaluations[i] = count
     return A, evaluations
+
+
+def _stack_rules(rules):
+    """Rules of different lengths as (k, q, 2) points and (k, q) weights, zero-padded."""
+    q = max(len(w) for _, w in rules)
+    pts = np.full((len(rules), q, 2), 1.0 / 3.0)
+    wts = np.zeros((len(rules), q))
+    for k, (p, w) in enumerate(rules):
+        pts[k, : len(w)] = p
+        wts[k, : len(w)] = w
+    return pts, wts
 
 
 @dataclass(eq=False)
@@ -248,8 +275,16 @@ class Discretisation:
             sing_local = np.repeat(np.arange(3), ne)
             owner = m.triangles.T.ravel()
             apexes = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)]
+        elif self.order == 2:
+            self.dofs = np.ascontiguousarray(m.elements)
+            self.ndof = len(m.nodes)
+            ne = m.n_elements
+            sing_elem = np.tile(np.arange(ne), 6)
+            sing_local = np.repeat(np.arange(6), ne)
+            owner = m.elements.T.ravel()
+            apexes = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (0.5, 0.0), (0.5, 0.5), (0.0, 0.5)]
         else:
-            raise InputError(f"density order {self.order!r}: must be 0 or 1")
+            raise InputError(f"density order {self.order!r}: must be 0, 1 or 2")
         perm = np.argsort(owner, kind="stable")
         rules = [singular_rule(a, self.quadrature.singular_order) for a in apexes]
         # target i is singular on elements sing_elem[ptr[i]:ptr[i+1]] at local node sing_local
@@ -257,22 +292,21 @@ class Discretisation:
             np.concatenate([[0], np.cumsum(np.bincount(owner, minlength=self.ndof))]).astype(np.int64),
             np.ascontiguousarray(sing_elem[perm]),
             np.ascontiguousarray(sing_local[perm]).astype(np.int64),
-            np.ascontiguousarray(np.stack([r[0] for r in rules])),
-            np.ascontiguousarray(np.stack([r[1] for r in rules])),
+            *_stack_rules(rules),
         )
         self.base_pts, self.base_w = triangle_rule(self.quadrature.far_degree)
 
     @cached_property
     def targets(self):
         """Collocation points (ndof, 3)."""
-        return self.mesh.centroids if self.order == 0 else self.mesh.vertices.copy()
+        return {0: self.mesh.centroids, 1: self.mesh.vertices.copy(), 2: self.mesh.nodes}[self.order]
 
     @cached_property
     def target_normals(self):
-        return self.mesh.normals if self.order == 0 else self.mesh.vertex_normals
+        return {0: self.mesh.normals, 1: self.mesh.vertex_normals}.get(self.order, self.mesh.node_normals)
 
     def _basis_at(self, pts):
-        phi = np.empty((len(pts), 1 if self.order == 0 else 3))
+        phi = np.empty((len(pts), self.dofs.shape[1]))
         for q, (s, t) in enumerate(pts):
             density_basis(self.order, s, t, phi[q])
         return phi
@@ -310,7 +344,7 @@ class Discretisation:
         _, nrm, _ = self.mesh.rule(8)
         return self._project(nrm)
 
-    def assemble(self, operator, wall=False, targets=None, count=False):
+    def assemble(self, operator, wall=False, targets=None, count=False, params=(0.0,)):
         """Matrix of the operator named in :data:`OPERATORS`, at the collocation points
         or at other ``targets`` (n, 3).  ``wall`` adds the image part; without it the
         image kernel is never evaluated.  With ``count``, also the number of kernel
@@ -326,5 +360,6 @@ class Discretisation:
         opts = (self.order, self.ndof, float(q.near_ratio), int(q.max_depth))
         kid, image = OPERATORS[operator]
         targets = np.ascontiguousarray(targets, dtype=float)
-        A, evaluations = assemble(kid, image if wall else NO_KERNEL, targets, geom, sing, far, opts)
+        params = np.asarray(params, dtype=float)
+        A, evaluations = assemble(kid, image if wall else NO_KERNEL, params, targets, geom, sing, far, opts)
         return (A, int(evaluations.sum())) if count else A

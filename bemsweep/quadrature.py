@@ -173,13 +173,22 @@ def map_point(X, xi, eta, x, n, scratch):
 
 @nb.njit(**_JIT)
 def density_basis(order, xi, eta, phi):
-    """Density shape functions: order 0 is one constant, order 1 the three hat functions."""
+    """Density shape functions: order 0 is one constant, order 1 the three hat functions,
+    order 2 the six quadratic ones (node order of the six-node element)."""
     if order == 0:
         phi[0] = 1.0
-    else:
+    elif order == 1:
         phi[0] = 1.0 - xi - eta
         phi[1] = xi
         phi[2] = eta
+    else:
+        L0 = 1.0 - xi - eta
+        phi[0] = L0 * (2.0 * L0 - 1.0)
+        phi[1] = xi * (2.0 * xi - 1.0)
+        phi[2] = eta * (2.0 * eta - 1.0)
+        phi[3] = 4.0 * L0 * xi
+        phi[4] = 4.0 * xi * eta
+        phi[5] = 4.0 * eta * L0
 
 
 @nb.njit(parallel=True, **_JIT)

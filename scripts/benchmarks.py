@@ -7,6 +7,7 @@ import time
 import numba
 import numpy as np
 
+from bemsweep.elastic import elastic_compliance
 from bemsweep.fluid import RigidBodySolver
 from bemsweep.geometry import icosphere, place
 from bemsweep.kernels import stokeslet_sum
@@ -43,6 +44,24 @@ def mobility_table(levels, repeat):
                   f"{t_solve:8.4f} {total:8.3f} {'LU':>6} {evals:12.3g} {evals / t_asm:9.3g}")
 
 
+def compliance_table(cases, repeat):
+    print("\n## Elastic compliance (sphere, nu = 0.3): build once per particle, then per step")
+    print(f"{'level':>5} {'elements':>8} {'order':>5} {'unknowns':>8} {'build s':>8} {'step ms':>8}")
+    for level, order in cases:
+        mesh = icosphere(level)
+        elastic_compliance(icosphere(1), 0.3, order=order).displacement(np.zeros((42, 3)))  # compile
+        t_build, ec = best_of(lambda: _built(mesh, order), 1 if level >= 3 else repeat)
+        traction = np.random.default_rng(2).normal(size=(mesh.n_vertices, 3))
+        t_step, _ = best_of(lambda: ec.displacement(traction, shear_modulus=10.0), max(repeat, 5))
+        print(f"{level:5d} {mesh.n_elements:8d} {order:5d} {3 * ec.disc.ndof:8d} {t_build:8.3f} {1e3 * t_step:8.2f}")
+
+
+def _built(mesh, order):
+    ec = elastic_compliance(mesh, 0.3, order=order)
+    ec._system
+    return ec
+
+
 def stokeslet_table(n, repeat):
     print(f"\n## Free-space Stokeslet sum, {n} sources = targets (self term skipped)")
     rng = np.random.default_rng(1)
@@ -75,6 +94,8 @@ def main():
     repeat = 1 if args.quick else 3
     print(f"numba threads: {numba.get_num_threads()}, cores: {os.cpu_count()}")
     mobility_table((2, 3) if args.quick else (2, 3, 4), repeat)
+    cases = [(2, 1), (2, 2), (3, 1)] if args.quick else [(2, 1), (2, 2), (3, 1), (3, 2), (4, 1)]
+    compliance_table(cases, repeat)
     stokeslet_table(8000, repeat)
 
 

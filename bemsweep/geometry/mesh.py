@@ -89,16 +89,29 @@ class Mesh:
         return np.linalg.norm(e, axis=2).max(axis=1)
 
     @cached_property
-    def vertex_normals(self):
-        """Unit normals at the corners: the mean of the element normals there."""
-        nv = self.n_vertices
-        acc = np.zeros((nv, 3))
-        X = self.element_nodes
-        ref = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
-        _, nrm, _ = map_rule(X, ref, np.ones(3))
-        for k in range(3):
+    def node_normals(self):
+        """Unit normals at all nodes: the mean of the adjacent elements' normals there."""
+        ref = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.5, 0.0], [0.5, 0.5], [0.0, 0.5]])
+        _, nrm, _ = map_rule(self.element_nodes, ref, np.ones(6))
+        acc = np.zeros_like(self.nodes)
+        for k in range(6):
             np.add.at(acc, self.elements[:, k], nrm[:, k])
         return acc / np.linalg.norm(acc, axis=1, keepdims=True)
+
+    @property
+    def vertex_normals(self):
+        return self.node_normals[: self.n_vertices]
+
+    def edge_interpolate(self, vertex_values):
+        """Values at all nodes of a field given at the corners and linear on each element:
+        an edge node gets the mean of its edge's two corners."""
+        v = np.asarray(vertex_values)
+        out = np.empty((len(self.nodes),) + v.shape[1:])
+        out[: self.n_vertices] = v
+        for k, (a, b) in ((3, (0, 1)), (4, (1, 2)), (5, (2, 0))):
+            nodes = self.elements[:, k]
+            out[nodes] = 0.5 * (v[self.elements[:, a]] + v[self.elements[:, b]])
+        return out
 
     # ------------------------------------------------------------ moments
     @cached_property

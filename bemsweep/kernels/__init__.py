@@ -1,5 +1,6 @@
 """Numba kernels only: no I/O, no Python objects.  See :mod:`bemsweep.kernels.stokes`."""
 
+from bemsweep.kernels.kelvin import coulomb, kelvin_traction
 from bemsweep.kernels.stokes import (
     blake_image,
     blake_image_pressure,
@@ -15,6 +16,8 @@ from bemsweep.kernels.stokes import (
 )
 
 __all__ = [
+    "coulomb",
+    "kelvin_traction",
     "single_layer",
     "single_layer_image",
     "stress_flux",

@@ -186,19 +186,20 @@ def blake_image_stress(x, y, out):
 
 
 # ------------------------------------------------------------ uniform signature
-# K(x target, y integration point, n normal at y, out (3, 3), work (3, 3, 3)): the form
-# that bemsweep.operators.assemble integrates.  The free-space ones are singular at
+# K(x target, y integration point, n normal at y, params, out (3, 3), work (3, 3, 3)):
+# the form that bemsweep.operators.assemble integrates; ``params`` holds material
+# constants (unused by the Stokes kernels).  The free-space ones are singular at
 # y = x; the image ones are nearly singular at y = x* only.
 
 
 @nb.njit(**_JIT)
-def single_layer(x, y, n, out, work):
+def single_layer(x, y, n, params, out, work):
     """G_ij(x, y): velocity at the target of a point force at the integration point."""
     stokeslet(x, y, out)
 
 
 @nb.njit(**_JIT)
-def single_layer_image(x, y, n, out, work):
+def single_layer_image(x, y, n, params, out, work):
     blake_image(x, y, out)
 
 
@@ -210,14 +211,14 @@ def _contract_normal(T, n, out):
 
 
 @nb.njit(**_JIT)
-def stress_flux(x, y, n, out, work):
+def stress_flux(x, y, n, params, out, work):
     """T_ijk(y, x) n_k(y): stress on the surface of a point force at the target."""
     stokeslet_stress(y, x, work)
     _contract_normal(work, n, out)
 
 
 @nb.njit(**_JIT)
-def stress_flux_image(x, y, n, out, work):
+def stress_flux_image(x, y, n, params, out, work):
     blake_image_stress(y, x, work)
     _contract_normal(work, n, out)
 

@@ -1,0 +1,46 @@
+"""Shape metrics of a closed six-node surface: moments, equivalent ellipsoid, D, inclination.
+
+Volume integrals come from the divergence theorem on the curved surface, with a rule
+exact for the polynomial integrands of quadratic elements (``physics.md`` section 5).
+"""
+
+import numpy as np
+
+
+def second_moment(mesh, center=None):
+    """J_ij = int_V (x - c)_i (x - c)_j dV = (1/5) int_S r_i r_j (r . n) dS, r = x - c."""
+    c = mesh.centroid if center is None else np.asarray(center, float)
+    pts, nrm, w = mesh.rule(8)
+    r = pts - c
+    rn = np.einsum("eqd,eqd->eq", r, nrm)
+    return np.einsum("eq,eqi,eqj,eq->ij", w, r, r, rn) / 5.0
+
+
+def equivalent_ellipsoid(mesh):
+    """Semi-axes (descending) and their unit axes (columns) of the ellipsoid with the
+    same volume and second moments: l_k = sqrt(5 lambda_k / V)."""
+    lam, vec = np.linalg.eigh(second_moment(mesh))
+    order = np.argsort(lam)[::-1]
+    return np.sqrt(5.0 * lam[order] / mesh.volume), vec[:, order]
+
+
+def shear_plane_axes(mesh):
+    """(L, B, theta_deg): largest and smallest semi-axis of the equivalent ellipsoid's
+    section in the x-z plane, and the inclination of L from +x toward +z in (-90, 90]."""
+    J = second_moment(mesh)[np.ix_([0, 2], [0, 2])]
+    lam, vec = np.linalg.eigh(J)
+    # equivalent-ellipsoid scaling of the in-plane moments
+    L, B = np.sqrt(5.0 * lam[::-1] / mesh.volume)
+    v = vec[:, 1]
+    theta = np.degrees(np.arctan2(v[1], v[0]))
+    if theta <= -90.0:
+        theta += 180.0
+    elif theta > 90.0:
+        theta -= 180.0
+    return L, B, theta
+
+
+def taylor_deformation(mesh):
+    """D = (L - B) / (L + B) in the shear plane, and the inclination (degrees)."""
+    L, B, theta = shear_plane_axes(mesh)
+    return (L - B) / (L + B), theta

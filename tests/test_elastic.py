@@ -1,0 +1,151 @@
+"""The elastic interior solver against exact solutions of linear elasticity."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bemsweep.elastic import elastic_compliance, lame_parameters, linear_strain, linear_stress
+from bemsweep.errors import InputError
+from bemsweep.fluid import RigidBodySolver, cross_matrix
+from bemsweep.geometry import icosphere, inclination_rotation, spheroid
+from bemsweep.geometry.metrics import taylor_deformation
+from bemsweep.operators import Discretisation
+
+rng = np.random.default_rng(3)
+_R = rng.normal(size=(3, 3))
+LOADS = {
+    "uniaxial": np.diag([1.0, 0.0, 0.0]),
+    "shear": np.array([[0, 0, 1.0], [0, 0, 0], [1.0, 0, 0]]),
+    "hydrostatic": -np.eye(3),
+    "random": _R + _R.T,
+}
+
+
+def body(shape, level):
+    return icosphere(level) if shape == "sphere" else spheroid(shape, 0.5, level)
+
+
+def patch_error(ec, stress, rotation=None):
+    """Relative error of u against eps.x after removing the best rigid motion."""
+    mesh = ec.mesh
+    x = mesh.nodes - mesh.centroid
+    n = mesh.node_normals
+    eps = linear_strain(stress, 1.0, ec.poisson_ratio)
+    if rotation is not None:  # the same load seen in a rotated lab frame
+        stress, eps = rotation @ stress @ rotation.T, rotation @ eps @ rotation.T
+        x, n = x @ rotation.T, n @ rotation.T
+    u, _ = ec.displacement(n @ stress, rotation=rotation)
+    d = (u - x @ eps.T).reshape(-1)
+    rigid = np.hstack([np.tile(np.eye(3), (len(x), 1)), -cross_matrix(x).reshape(-1, 3)])
+    coef, *_ = np.linalg.lstsq(rigid, d, rcond=None)
+    return np.linalg.norm(d - rigid @ coef) / np.linalg.norm(x @ eps.T)
+
+
+@pytest.mark.parametrize("shape", ["sphere", "prolate", "oblate"])
+@pytest.mark.parametrize("nu", [0.0, 0.3, 0.49])
+def test_patch_test_at_1280_elements(shape, nu):
+    # linear displacement elements: the cheaper, lower-order option must already pass
+    ec = elastic_compliance(body(shape, 3), nu, order=1)
+    assert ec.mesh.n_elements == 1280
+    for name, load in LOADS.items():
+        assert patch_error(ec, load) < 1e-2, name
+
+
+@pytest.mark.parametrize("shape", ["sphere", "prolate", "oblate"])
+def test_quadratic_elements_pass_the_patch_test_at_320_elements(shape):
+    for nu in (0.0, 0.3, 0.49, 0.499):
+        ec = elastic_compliance(body(shape, 2), nu)
+        for name, load in LOADS.items():
+            assert patch_error(ec, load) < 2e-4, (nu, name)
+
+
+@pytest.mark.parametrize("order, levels, minimum", [(1, (1, 2, 3), 1.8), (2, (1, 2), 3.5)])
+def test_patch_test_convergence_order(order, levels, minimum):
+    errs = [patch_error(elastic_compliance(spheroid("prolate", 0.5, L), 0.3, order=order), LOADS["random"])
+            for L in levels]
+    rates = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert rates.min() >= minimum, rates
+
+
+@pytest.mark.parametrize("nu", [0.0, 0.3, 0.49, 0.499])
+def test_sphere_under_uniform_pressure(nu):
+    p = 0.7
+    ec = elastic_compliance(icosphere(2), nu)
+    x = ec.mesh.nodes
+    u, _ = ec.displacement(-p * ec.mesh.node_normals, shear_modulus=2.0)
+    E = 2 * 2.0 * (1 + nu)
+    ur = np.einsum("ij,ij->i", u, x / np.linalg.norm(x, axis=1, keepdims=True))
+    exact = -p * (1 - 2 * nu) / E * np.linalg.norm(x, axis=1)
+    assert np.abs(ur - exact).max() < 5e-3 * np.abs(exact).max()
+
+
+def test_results_are_continuous_toward_incompressibility():
+    """The shear response depends on nu only through nothing (traceless load): it must
+    be identical for nu = 0.45, 0.49 and 0.499."""
+    t = icosphere(2).node_normals @ LOADS["shear"]
+    u = [elastic_compliance(icosphere(2), nu).displacement(t)[0] for nu in (0.45, 0.49, 0.499)]
+    scale = np.abs(u[0]).max()
+    assert np.abs(u[1] - u[0]).max() < 1e-4 * scale
+    assert np.abs(u[2] - u[0]).max() < 1e-4 * scale
+
+
+def test_rigid_body_identity_of_the_traction_kernel():
+    disc = Discretisation(icosphere(3), 2)
+    inside = np.array([[0.0, 0.0, 0.0], [0.4, -0.3, 0.2]])
+    outside = np.array([[1.6, 0.0, 0.0], [0.0, 0.9, 1.2]])
+    for targets, expected in ((inside, -np.eye(3)), (outside, np.zeros((3, 3)))):
+        A = disc.assemble("kelvin_traction", targets=targets, params=(0.3,))
+        total = A.reshape(len(targets), 3, -1, 3).sum(axis=2)
+        np.testing.assert_allclose(total, np.broadcast_to(expected, total.shape), atol=1e-6)
+
+
+def test_unbalanced_traction_is_projected_and_the_imbalance_reported():
+    ec = elastic_compliance(icosphere(2), 0.3)
+    t = ec.mesh.node_normals @ LOADS["random"]
+    push = np.array([0.2, -0.1, 0.4])
+    u0, imb0 = ec.displacement(t)
+    u1, imb1 = ec.displacement(t + push)
+    np.testing.assert_allclose(imb0.force, 0.0, atol=1e-12)
+    np.testing.assert_allclose(imb1.force, push * ec.disc.weights.sum(), rtol=1e-12)
+    np.testing.assert_allclose(imb1.torque, 0.0, atol=1e-10)
+    np.testing.assert_allclose(u1, u0, atol=1e-10)
+
+
+def test_lab_frame_displacement_is_the_rotated_body_frame_one():
+    ec = elastic_compliance(spheroid("oblate", 0.5, 2), 0.3)
+    R = inclination_rotation(35.0) @ np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    for load in LOADS.values():
+        assert patch_error(ec, load, rotation=R) < 2e-4
+
+
+def test_rigid_sphere_traction_in_shear_makes_a_45_degree_ellipsoid():
+    mesh = icosphere(2)
+    f = RigidBodySolver(mesh).mobility(shear_rate=1.0).traction
+    Ca = 0.05
+    u, imbalance = elastic_compliance(mesh, 0.3).displacement(f, shear_modulus=1.0 / Ca)
+    assert imbalance.relative(1.0) < 1e-10
+    deformed = mesh.moved(mesh.nodes + u)
+    D, theta = taylor_deformation(deformed)
+    assert D == pytest.approx(1.25 * Ca, rel=2e-2)
+    assert theta == pytest.approx(45.0, abs=0.1)
+    dV = deformed.volume / mesh.volume - 1.0
+    assert abs(dV + D**2) < 1e-3
+    assert abs(dV) < 5 * D**2  # second order only
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.floats(-5, 5), min_size=6, max_size=6), st.floats(0.0, 0.499), st.floats(0.1, 10))
+def test_linear_stress_and_strain_are_inverse(vals, nu, G):
+    e = np.zeros((3, 3))
+    e[np.triu_indices(3)] = vals
+    e = e + np.triu(e, 1).T
+    np.testing.assert_allclose(linear_strain(linear_stress(e, G, nu), G, nu), e, atol=1e-9 * (1 + np.abs(e).max()))
+    lam, mu = lame_parameters(G, nu)
+    assert mu == G and lam == pytest.approx(2 * G * nu / (1 - 2 * nu))
+
+
+@pytest.mark.parametrize("nu", [0.5, -0.1, 0.7])
+def test_poisson_ratio_out_of_range_is_refused(nu):
+    with pytest.raises(InputError, match=r"particle.poisson_ratio .* \[0, 0.5\)"):
+        elastic_compliance(icosphere(1), nu)
