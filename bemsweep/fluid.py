@@ -149,12 +149,14 @@ class RigidBodySolver:
     def ambient(self, shear_rate):
         return shear_flow(self.disc.targets, shear_rate).reshape(-1)
 
-    def mobility(self, shear_rate=1.0, force=np.zeros(3), torque=np.zeros(3)):
+    def mobility(self, shear_rate=1.0, force=np.zeros(3), torque=np.zeros(3), ambient=None):
         """Free motion in shear (force- and torque-free unless ``force``/``torque`` are the
-        external load that the fluid must balance)."""
+        external load that the fluid must balance).  ``ambient`` (ndof, 3), if given,
+        replaces the shear flow at the collocation points: any ambient flow in this
+        solver's frame, less a prescribed surface (deformation) velocity."""
         n3 = 3 * self.disc.ndof
         rhs = np.zeros(n3 + 7)
-        rhs[:n3] = -self.ambient(shear_rate)
+        rhs[:n3] = -(self.ambient(shear_rate) if ambient is None else np.asarray(ambient, float).reshape(-1))
         rhs[n3 : n3 + 3] = -np.asarray(force, float)
         rhs[n3 + 3 : n3 + 6] = -np.asarray(torque, float)
         x = sla.lu_solve(self.mobility_lu, rhs, check_finite=False)

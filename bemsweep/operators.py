@@ -7,6 +7,7 @@ per pair.  The wall image of a kernel is a separate part, so a scene without a w
 never evaluates it, and its near field is judged from the image of the target.
 """
 
+from collections import Counter
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -50,6 +51,10 @@ OPERATORS = {
     "coulomb": (COULOMB, NO_KERNEL),
     "kelvin_traction": (KELVIN_TRACTION, NO_KERNEL),
 }
+
+#: operator assemblies so far in this process, by name (a wall adds "+image"): lets a
+#: test prove that an effect a scene does not ask for is never computed
+ASSEMBLY_COUNTS = Counter()
 
 #: element types: name -> (curved geometry, density order)
 ELEMENT_TYPES = {
@@ -359,6 +364,7 @@ class Discretisation:
         far = self.far_rule + (self.base_pts, self.base_w)
         opts = (self.order, self.ndof, float(q.near_ratio), int(q.max_depth))
         kid, image = OPERATORS[operator]
+        ASSEMBLY_COUNTS[operator + ("+image" if wall else "")] += 1
         targets = np.ascontiguousarray(targets, dtype=float)
         params = np.asarray(params, dtype=float)
         A, evaluations = assemble(kid, image if wall else NO_KERNEL, params, targets, geom, sing, far, opts)

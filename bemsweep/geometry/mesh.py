@@ -133,11 +133,12 @@ class Mesh:
         return min(self.nodes[:, 2].min(), pts[..., 2].min())
 
     # ------------------------------------------------------------ validation
-    def validate(self, wall=False, min_gap=0.0):
+    def validate(self, wall=False, min_gap=0.0, topology=True):
         """Raise :class:`MeshError` for a surface that is not closed and consistently
-        oriented, has a degenerate element, or crosses the wall."""
+        oriented (skipped without ``topology``: a moved mesh keeps its connectivity),
+        has a degenerate or inverted element, or crosses the wall."""
         tri = self.triangles
-        if tri.min() < 0 or self.elements.max() >= len(self.nodes):
+        if topology and (tri.min() < 0 or self.elements.max() >= len(self.nodes)):
             raise MeshError("mesh.elements: node index out of range")
         if not np.all(np.isfinite(self.nodes)):
             raise MeshError("mesh.nodes: non-finite coordinates")
@@ -152,14 +153,14 @@ class Mesh:
         inverted = np.flatnonzero(np.einsum("eqd,ed->eq", nrm, flat_n).min(axis=1) <= 0)
         if inverted.size:
             raise MeshError(f"mesh: inverted curved element {inverted[0]} (its normal turns against its corners)")
-        directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-        und = np.sort(directed, axis=1)
-        _, counts = np.unique(und, axis=0, return_counts=True)
-        if np.any(counts != 2):
-            raise MeshError(f"mesh: surface is not closed ({np.count_nonzero(counts == 1)} boundary edges)")
-        _, dcounts = np.unique(directed, axis=0, return_counts=True)
-        if np.any(dcounts != 1):
-            raise MeshError("mesh: inconsistent element orientation")
+        if topology:
+            directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+            _, counts = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
+            if np.any(counts != 2):
+                raise MeshError(f"mesh: surface is not closed ({np.count_nonzero(counts == 1)} boundary edges)")
+            _, dcounts = np.unique(directed, axis=0, return_counts=True)
+            if np.any(dcounts != 1):
+                raise MeshError("mesh: inconsistent element orientation")
         if not self.volume > 0:
             raise MeshError("mesh: normals point inward (negative enclosed volume)")
         if wall:

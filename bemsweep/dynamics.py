@@ -1,0 +1,331 @@
+"""The paper's decoupled algorithm, step by step, and the registry of time-steppers.
+
+State: centroid ``c``, rotation ``R`` (body -> lab), and the elastic displacement ``u``
+of every mesh node in the *body frame*.  The lab-frame surface is
+``x = c + R (X + u)`` with ``X`` the reference shape (body frame, centroid at 0).
+
+Per step (``physics.md`` section 1): the rigid mobility of the current shape gives U,
+Omega and the traction f; the elastic compliance of the reference shape turns the
+body-frame traction ``R^T f`` into the next displacement (lagged, as in the paper, or
+iterated to a fixed point); the reference body moves rigidly with (U, Omega).
+
+Only the effects a scene asks for are built: no wall, no image kernels; no elasticity
+(or Ca = 0), no elastic operator; a rigid body in unbounded flow assembles its fluid
+operator once, in the body frame, and each step is one LU solve.
+"""
+
+from dataclasses import dataclass, replace
+from functools import cached_property
+
+import numpy as np
+
+from bemsweep.elastic import elastic_compliance
+from bemsweep.errors import InputError, MeshError
+from bemsweep.fluid import RigidBodySolver
+from bemsweep.geometry import ellipsoid_mesh, inclination_rotation, spheroid_semi_axes
+from bemsweep.geometry.metrics import taylor_deformation
+from bemsweep.operators import element_type
+
+SCHEMES = {}
+
+
+def register_scheme(name, order):
+    """Add a time-stepper ``step(model, state, rates, dt, previous) -> (state, imbalance)``:
+    ``rates`` are those of ``state``, ``previous`` those of the step before (or None),
+    ``imbalance`` the relative traction imbalance its elastic solve removed."""
+
+    def deco(fun):
+        fun.order = order
+        SCHEMES[name] = fun
+        return fun
+
+    return deco
+
+
+def rotation_matrix(rotvec):
+    """Rodrigues: rotation by |w| about w/|w| (radians)."""
+    w = np.asarray(rotvec, float)
+    a = np.linalg.norm(w)
+    if a < 1e-300:
+        return np.eye(3)
+    k = w / a
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * (K @ K)
+
+
+def initial_rotation(orientation):
+    """A number: inclination (deg) of the body x axis in the shear plane; a 3-vector: a
+    rotation vector in degrees (any 3-D orientation)."""
+    if isinstance(orientation, (tuple, list, np.ndarray)):
+        return rotation_matrix(np.radians(orientation))
+    return inclination_rotation(orientation)
+
+
+def reference_body(scene):
+    """Reference (undeformed) mesh in the body frame, centroid at the origin."""
+    p = scene.particle
+    curved, _ = element_type(scene.mesh.elements)
+    axes = p.semi_axes if p.shape == "ellipsoid" else spheroid_semi_axes(p.shape, p.aspect_ratio)
+    mesh = ellipsoid_mesh(axes, scene.mesh.level, curved)
+    return mesh.transformed(translation=-mesh.centroid)
+
+
+@dataclass(frozen=True)
+class State:
+    time: float
+    centroid: np.ndarray
+    rotation: np.ndarray
+    displacement: np.ndarray  # (Nn, 3), body frame
+
+
+@dataclass(frozen=True)
+class Rates:
+    """What one mobility solve on a state gives."""
+
+    velocity: np.ndarray
+    angular_velocity: np.ndarray
+    traction_body: np.ndarray  # R^T f at the collocation points
+    mesh: object  # the lab-frame surface it was solved on
+
+
+class StepFailure(Exception):
+    """The run cannot go on; the message is the recorded reason."""
+
+
+class ParticleModel:
+    """Everything of one scene that does not change during its run."""
+
+    def __init__(self, scene):
+        self.scene = scene
+        self.body = reference_body(scene)
+        self.volume0 = self.body.volume
+        self.wall = scene.has_wall
+        self.ca = scene.flow.capillary_number if scene.is_elastic else 0.0
+        self.deformation_velocity = scene.effects.deformation_velocity and self.ca > 0
+
+    # ------------------------------------------------------------ pieces built once
+    @cached_property
+    def compliance(self):
+        return elastic_compliance(self.body, self.scene.particle.poisson_ratio, order=self.scene.mesh.elastic_order)
+
+    @cached_property
+    def body_solver(self):
+        """Body-frame fluid solver, valid while the shape is rigid and there is no wall."""
+        return RigidBodySolver(self.body, elements=self.scene.mesh.elements, center=np.zeros(3))
+
+    @property
+    def rigid_unbounded(self):
+        return not self.wall and self.ca == 0.0
+
+    def initial_state(self):
+        height = self.scene.wall.height if self.scene.wall.height is not None else 0.0
+        state = State(0.0, np.array([0.0, 0.0, height]), initial_rotation(self.scene.particle.orientation),
+                      np.zeros_like(self.body.nodes))
+        if self.wall:
+            try:
+                self.surface(state).validate(wall=True)
+            except MeshError as exc:
+                raise InputError(f"wall.height = {height:g}: the particle touches the wall ({exc})") from None
+        return state
+
+    # ------------------------------------------------------------ one evaluation
+    def surface(self, state):
+        return self.body.moved(state.centroid + (self.body.nodes + state.displacement) @ state.rotation.T)
+
+    def rates(self, state, deformation_rate=None):
+        """U, Omega and the body-frame traction of the current shape (lab-frame U, Omega).
+
+        ``deformation_rate`` (Nn, 3, body frame) is du/dt, added to the surface velocity
+        when the deformation-velocity effect is on."""
+        R = state.rotation
+        if self.rigid_unbounded:
+            s = self.body_solver
+            X = s.disc.targets
+            # ambient shear seen in the body frame: R^T u_inf(c + R X)
+            lab = state.centroid + X @ R.T
+            amb = np.zeros_like(lab)
+            amb[:, 0] = lab[:, 2]
+            m = s.mobility(ambient=amb @ R)
+            return Rates(R @ m.velocity, R @ m.angular_velocity, m.traction, None)
+        mesh = self.surface(state)
+        try:  # the connectivity never changes: check only what a motion can break
+            mesh.validate(wall=self.wall, topology=False)
+        except MeshError as exc:
+            raise StepFailure(str(exc)) from None
+        solver = RigidBodySolver(mesh, wall=self.wall, elements=self.scene.mesh.elements, center=state.centroid,
+                                 validate=False)
+        ambient = None
+        if deformation_rate is not None:
+            idx = slice(None) if solver.disc.order == 2 else slice(0, self.body.n_vertices)
+            ambient = solver.ambient(1.0).reshape(-1, 3) - deformation_rate[idx] @ R.T
+        m = solver.mobility(ambient=ambient)
+        return Rates(m.velocity, m.angular_velocity, m.traction @ R, mesh)
+
+    def displacement(self, traction_body):
+        """Elastic displacement (body frame) under a body-frame traction; the relative
+        imbalance that the projection removed."""
+        if self.ca == 0.0:
+            return np.zeros_like(self.body.nodes), 0.0
+        u, imb = self.compliance.displacement(traction_body, shear_modulus=1.0 / self.ca)
+        scale = np.abs(traction_body).max() * self.compliance.disc.weights.sum() + 1e-300
+        return u, imb.relative(scale)
+
+    def move(self, state, velocity, angular_velocity, dt, displacement):
+        return State(state.time + dt, state.centroid + dt * np.asarray(velocity),
+                     rotation_matrix(dt * np.asarray(angular_velocity)) @ state.rotation, displacement)
+
+
+# ------------------------------------------------------------ time-steppers
+@register_scheme("euler", order=1)
+def euler(model, state, rates, dt, previous):
+    u, imbalance = model.displacement(rates.traction_body)
+    return model.move(state, rates.velocity, rates.angular_velocity, dt, u), imbalance
+
+
+@register_scheme("ab2", order=2)
+def ab2(model, state, rates, dt, previous):
+    """Adams-Bashforth 2 on (c, R); the first step is Euler."""
+    if previous is None:
+        return euler(model, state, rates, dt, None)
+    U = 1.5 * rates.velocity - 0.5 * previous.velocity
+    W = 1.5 * rates.angular_velocity - 0.5 * previous.angular_velocity
+    # the shape at t + dt wants the traction at t + dt: extrapolate the body-frame
+    # traction linearly, else a rotating body's shape lags by Omega dt
+    u, imbalance = model.displacement(2.0 * rates.traction_body - previous.traction_body)
+    return model.move(state, U, W, dt, u), imbalance
+
+
+@register_scheme("rk2", order=2)
+def rk2(model, state, rates, dt, previous):
+    """Heun: an Euler predictor, then the trapezoid of both rates; the displacement comes
+    from the predictor's traction (the shape nearer the end of the step)."""
+    u_pred, _ = model.displacement(rates.traction_body)
+    pred = model.move(state, rates.velocity, rates.angular_velocity, dt, u_pred)
+    r2 = model.rates(pred)
+    U = 0.5 * (rates.velocity + r2.velocity)
+    W = 0.5 * (rates.angular_velocity + r2.angular_velocity)
+    u, imbalance = model.displacement(r2.traction_body)
+    return model.move(state, U, W, dt, u), imbalance
+
+
+def iterate_shape(model, state, tolerance, max_iterations):
+    """Fixed point u = Ca K(R^T f(c, R, u)) at fixed (c, R).  Returns the converged state,
+    its rates and the contraction factor |du_k+1| / |du_k| of the last iterations."""
+    rates = model.rates(state)
+    contraction = np.nan
+    last = None
+    for _ in range(max_iterations):
+        u, _ = model.displacement(rates.traction_body)
+        change = np.linalg.norm(u - state.displacement)
+        if last is not None and last > 0:
+            contraction = change / last
+            if contraction >= 1.0:
+                raise StepFailure(f"fixed point of the shape update diverges (contraction {contraction:.3g} >= 1)")
+        state = replace(state, displacement=u)
+        rates = model.rates(state)
+        last = change
+        if change <= tolerance * max(np.linalg.norm(u), 1e-300):
+            break
+    return state, rates, contraction
+
+
+@dataclass
+class Record:
+    """Per-step diagnostics, one list per variable (see bemsweep.trajectory)."""
+
+    time: list
+    centroid: list
+    velocity: list
+    angular_velocity: list
+    inclination: list
+    taylor_deformation: list
+    volume: list
+    material_angle: list
+    gap: list
+    contraction: list
+    traction_imbalance: list
+
+    @classmethod
+    def empty(cls):
+        return cls(*[[] for _ in range(11)])
+
+
+def _unwrap(previous, angle, period):
+    """The representative of ``angle`` (mod period) nearest ``previous``."""
+    if previous is None:
+        return angle
+    return angle + period * np.round((previous - angle) / period)
+
+
+def simulate(scene, progress=None, save_shapes=0):
+    """Run one trajectory.  Returns (Record, status, reason, shapes) where ``status`` is
+    "completed" or "failed" and ``shapes`` is a list of (time, lab-frame nodes)."""
+    model = ParticleModel(scene)
+    ts = scene.time
+    state = model.initial_state()
+    step = SCHEMES[ts.scheme]
+    n_steps = int(round(ts.t_end / ts.dt))
+    rec = Record.empty()
+    shapes = []
+    previous = None
+    prev_disp = state.displacement
+    status, reason = "completed", ""
+    theta_prev = None
+    mat_prev = None
+    contraction = np.nan
+    imbalance = 0.0
+    rates = None
+    for k in range(n_steps + 1):
+        try:
+            if rates is None:
+                rate_arg = None
+                if model.deformation_velocity and k > 0:
+                    rate_arg = (state.displacement - prev_disp) / ts.dt
+                rates = model.rates(state, rate_arg)
+            if not (np.all(np.isfinite(rates.velocity)) and np.all(np.isfinite(rates.angular_velocity))):
+                raise StepFailure(f"non-finite velocity at t = {state.time:.4g}")
+            mesh = rates.mesh if rates.mesh is not None else model.surface(state)
+            volume = mesh.volume
+            if abs(volume / model.volume0 - 1.0) > ts.volume_tolerance:
+                raise StepFailure(
+                    f"volume changed by {100 * (volume / model.volume0 - 1):.3g}% "
+                    f"(time.volume_tolerance = {100 * ts.volume_tolerance:g}%)"
+                )
+        except StepFailure as exc:
+            status, reason = "failed", f"t = {state.time:.4g}: {exc}"
+            break
+        if k % ts.record_every == 0:
+            D, theta = taylor_deformation(mesh)
+            theta_prev = _unwrap(theta_prev, theta, 180.0)
+            mat = np.degrees(np.arctan2(state.rotation[2, 0], state.rotation[0, 0]))
+            mat_prev = _unwrap(mat_prev, mat, 360.0)
+            for name, value in (
+                ("time", state.time), ("centroid", state.centroid), ("velocity", rates.velocity),
+                ("angular_velocity", rates.angular_velocity), ("inclination", theta_prev),
+                ("taylor_deformation", D), ("volume", volume), ("material_angle", mat_prev),
+                ("gap", mesh.min_height if model.wall else np.nan), ("contraction", contraction),
+                ("traction_imbalance", imbalance),
+            ):
+                getattr(rec, name).append(np.array(value, dtype=float))
+            if save_shapes and (k // ts.record_every) % save_shapes == 0:
+                shapes.append((state.time, mesh.nodes.copy()))
+        if progress is not None:
+            progress(k, n_steps)
+        if k == n_steps:
+            break
+        try:
+            prev_disp = state.displacement
+            new_state, imbalance = step(model, state, rates, ts.dt, previous)
+            if not np.all(np.isfinite(new_state.displacement)):
+                raise StepFailure("non-finite displacement")
+            previous = rates
+            if ts.fixed_point_iterations and model.ca:
+                new_state, rates, contraction = iterate_shape(model, new_state, ts.fixed_point_tolerance,
+                                                              ts.fixed_point_iterations)
+            else:
+                rates = None
+            state = new_state
+        except StepFailure as exc:
+            status, reason = "failed", f"t = {state.time + ts.dt:.4g}: {exc}"
+            break
+    return rec, status, reason, shapes

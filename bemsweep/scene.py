@@ -1,0 +1,222 @@
+"""Scene files: TOML -> validated, frozen dataclasses.
+
+Every problem with the input is an :class:`~bemsweep.errors.InputError` whose message
+names the dotted key and the allowed values; the CLI prints it on one line and exits 2.
+Units: lengths in a, times in 1/gammadot (radius, viscosity and shear rate are 1).
+"""
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bemsweep.errors import InputError
+from bemsweep.operators import ELEMENT_TYPES
+
+SHAPES = ("sphere", "prolate", "oblate", "ellipsoid")
+
+
+def _number(key, value, lo=-math.inf, hi=math.inf, lo_open=False, hi_open=False, integer=False):
+    kind = "an integer" if integer else "a number"
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
+        raise InputError(f"{key} = {value!r}: must be {kind}")
+    bad = value < lo or value > hi or (lo_open and value == lo) or (hi_open and value == hi) or math.isnan(value)
+    if bad:
+        left = "(" if lo_open else "["
+        right = ")" if hi_open else "]"
+        raise InputError(f"{key} = {value!r}: must be in {left}{lo:g}, {hi:g}{right}")
+    return value
+
+
+def _boolean(key, value):
+    if not isinstance(value, bool):
+        raise InputError(f"{key} = {value!r}: must be true or false")
+    return value
+
+
+def _choice(key, value, choices):
+    if value not in choices:
+        raise InputError(f"{key} = {value!r}: must be one of {', '.join(map(str, choices))}")
+    return value
+
+
+@dataclass(frozen=True)
+class Particle:
+    shape: str = "sphere"
+    aspect_ratio: float = 1.0
+    semi_axes: tuple = (1.0, 1.0, 1.0)
+    poisson_ratio: float = 0.3
+    orientation: float | tuple = 0.0  # inclination (deg) in the shear plane, or a 3-D rotation vector (deg)
+
+    def check(self):
+        _choice("particle.shape", self.shape, SHAPES)
+        _number("particle.aspect_ratio", self.aspect_ratio, 0.0, 1.0, lo_open=True)
+        if len(self.semi_axes) != 3:
+            raise InputError(f"particle.semi_axes = {list(self.semi_axes)!r}: must be three positive numbers")
+        for s in self.semi_axes:
+            _number("particle.semi_axes", s, 0.0, lo_open=True)
+        _number("particle.poisson_ratio", self.poisson_ratio, 0.0, 0.5, hi_open=True)
+        if isinstance(self.orientation, tuple):
+            if len(self.orientation) != 3:
+                raise InputError("particle.orientation: must be a number (deg) or a 3-vector rotation (deg)")
+            for v in self.orientation:
+                _number("particle.orientation", v)
+        else:
+            _number("particle.orientation", self.orientation, -360.0, 360.0)
+
+
+@dataclass(frozen=True)
+class Flow:
+    capillary_number: float = 0.0  # Ca = mu * gammadot / G
+
+    def check(self):
+        _number("flow.capillary_number", self.capillary_number, 0.0, 10.0)
+
+
+@dataclass(frozen=True)
+class Wall:
+    height: float | None = None  # centroid height above z = 0; None: unbounded
+
+    def check(self):
+        if self.height is not None:
+            _number("wall.height", self.height, 0.0, 1e3, lo_open=True)
+
+
+@dataclass(frozen=True)
+class Effects:
+    wall: bool = True
+    elasticity: bool = True
+    deformation_velocity: bool = False
+
+    def check(self):
+        for f in dataclasses.fields(self):
+            _boolean(f"effects.{f.name}", getattr(self, f.name))
+
+
+@dataclass(frozen=True)
+class MeshSettings:
+    level: int = 2
+    elements: str = "curved_linear"
+    elastic_order: int = 2
+
+    def check(self):
+        _number("mesh.level", self.level, 0, 5, integer=True)
+        _choice("mesh.elements", self.elements, tuple(ELEMENT_TYPES))
+        _choice("mesh.elastic_order", self.elastic_order, (1, 2))
+
+
+@dataclass(frozen=True)
+class TimeSettings:
+    t_end: float = 60.0
+    dt: float = 0.02
+    scheme: str = "ab2"
+    fixed_point_iterations: int = 0  # 0: the paper's lagged shape update
+    fixed_point_tolerance: float = 1e-6
+    volume_tolerance: float = 0.02  # |V / V0 - 1| beyond this stops the run
+    record_every: int = 1
+
+    def check(self):
+        from bemsweep.dynamics import SCHEMES
+
+        _number("time.t_end", self.t_end, 0.0, 1e6)
+        _number("time.dt", self.dt, 0.0, 10.0, lo_open=True)
+        _choice("time.scheme", self.scheme, tuple(SCHEMES))
+        _number("time.fixed_point_iterations", self.fixed_point_iterations, 0, 100, integer=True)
+        _number("time.fixed_point_tolerance", self.fixed_point_tolerance, 0.0, 1.0, lo_open=True)
+        _number("time.volume_tolerance", self.volume_tolerance, 0.0, 1.0, lo_open=True)
+        _number("time.record_every", self.record_every, 1, 10**6, integer=True)
+
+
+@dataclass(frozen=True)
+class Scene:
+    particle: Particle = field(default_factory=Particle)
+    flow: Flow = field(default_factory=Flow)
+    wall: Wall = field(default_factory=Wall)
+    effects: Effects = field(default_factory=Effects)
+    mesh: MeshSettings = field(default_factory=MeshSettings)
+    time: TimeSettings = field(default_factory=TimeSettings)
+
+    @property
+    def has_wall(self):
+        return self.wall.height is not None and self.effects.wall
+
+    @property
+    def is_elastic(self):
+        return self.effects.elasticity and self.flow.capillary_number > 0.0
+
+    def check(self):
+        for f in dataclasses.fields(self):
+            getattr(self, f.name).check()
+        if self.effects.deformation_velocity and not self.is_elastic:
+            raise InputError("effects.deformation_velocity = true: needs effects.elasticity and capillary_number > 0")
+        return self
+
+    def to_dict(self):
+        """Plain nested dict (TOML-able): the scene as stored in every output file."""
+        out = {}
+        for f in dataclasses.fields(self):
+            table = {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(getattr(self, f.name)).items()}
+            out[f.name] = {k: v for k, v in table.items() if v is not None}
+        return out
+
+    def replace(self, **dotted):
+        """A copy with dotted keys changed, e.g. ``replace(**{"flow.capillary_number": 0.1})``."""
+        return scene_from_dict(_merge(self.to_dict(), dotted))
+
+
+_TABLES = {
+    "particle": Particle,
+    "flow": Flow,
+    "wall": Wall,
+    "effects": Effects,
+    "mesh": MeshSettings,
+    "time": TimeSettings,
+}
+
+
+def _merge(base, dotted):
+    out = {k: dict(v) for k, v in base.items()}
+    for key, value in dotted.items():
+        table, _, name = key.partition(".")
+        if not name:
+            raise InputError(f"{key}: must be a dotted scene key such as flow.capillary_number")
+        out.setdefault(table, {})[name] = value
+    return out
+
+
+def scene_from_dict(data, source="scene"):
+    """Build and validate a scene from nested tables; unknown keys are errors."""
+    if not isinstance(data, dict):
+        raise InputError(f"{source}: must be a table of tables")
+    tables = {}
+    for name, values in data.items():
+        if name not in _TABLES:
+            raise InputError(f"{name}: unknown table (allowed: {', '.join(_TABLES)})")
+        if not isinstance(values, dict):
+            raise InputError(f"{name}: must be a table")
+        cls = _TABLES[name]
+        allowed = {f.name for f in dataclasses.fields(cls)}
+        for key in values:
+            if key not in allowed:
+                raise InputError(f"{name}.{key}: unknown key (allowed: {', '.join(sorted(allowed))})")
+        kwargs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in values.items()}
+        tables[name] = cls(**kwargs)
+    if "wall" not in tables:
+        tables["wall"] = Wall(None)
+    scene = Scene(**tables).check()
+    if scene.effects.wall and scene.wall.height is None and "effects" in data and data["effects"].get("wall") is True:
+        raise InputError("effects.wall = true: needs a [wall] table with height")
+    return scene
+
+
+def load_scene(path):
+    """Read a scene TOML file."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    return scene_from_dict(data, str(path))

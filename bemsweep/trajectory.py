@@ -1,0 +1,113 @@
+"""The trajectory dataset: names, units and attributes, written and read in one place.
+
+Files are NetCDF (xarray) with dims ``time`` and ``component`` (x, y, z); the full scene
+(as TOML), the capillary number, its definition, the run status and the package version
+are global attributes.  Writes are atomic: a temporary file in the same folder, then a
+rename, so a reader never sees half a file and a crash never clobbers an old one.
+"""
+
+import datetime as _dt
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from bemsweep import __version__
+
+CA_DEFINITION = "mu*gammadot/G"
+
+#: variable -> (dims, units, long_name)
+VARIABLES = {
+    "centroid": (("time", "component"), "a", "centroid position"),
+    "velocity": (("time", "component"), "gammadot a", "centroid velocity"),
+    "angular_velocity": (("time", "component"), "gammadot", "angular velocity of the rigid-body motion"),
+    "inclination": (("time",), "degree", "major axis of the shear-plane section from +x toward +z, unwrapped"),
+    "taylor_deformation": (("time",), "1", "Taylor deformation (L - B) / (L + B) in the shear plane"),
+    "volume": (("time",), "a3", "particle volume"),
+    "material_angle": (("time",), "degree", "material rotation: body x axis in the x-z plane, unwrapped"),
+    "gap": (("time",), "a", "lowest surface point above the wall z = 0 (NaN without a wall)"),
+    "contraction": (("time",), "1", "contraction factor of the per-step shape fixed point (NaN: lagged update)"),
+    "traction_imbalance": (("time",), "1", "relative net force/torque removed from the traction before the elastic solve"),
+}
+
+
+def _toml_dumps(data):
+    """Minimal TOML writer for the scene's nested tables of scalars and lists."""
+
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return repr(float(v)) if isinstance(v, float) else str(v)
+
+    lines = []
+    for table, entries in data.items():
+        lines.append(f"[{table}]")
+        lines += [f"{k} = {value(v)}" for k, v in entries.items()]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def provenance(scene_dict, **extra):
+    """Global attributes every output file carries."""
+    attrs = {
+        "Conventions": "CF-1.10",
+        "source": f"bemsweep {__version__}",
+        "bemsweep_version": __version__,
+        "scene": _toml_dumps(scene_dict),
+        "capillary_number": float(scene_dict.get("flow", {}).get("capillary_number", 0.0)),
+        "ca_definition": CA_DEFINITION,
+        "units_note": "lengths in a (equal-volume sphere radius), times in 1/gammadot, stresses in mu*gammadot",
+        "history": f"{_dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds')} created by bemsweep",
+    }
+    attrs.update(extra)
+    return attrs
+
+
+def make_trajectory(record, scene, status, reason="", shapes=()):
+    """xarray Dataset of one run from a :class:`bemsweep.dynamics.Record`."""
+    t = np.array(record.time, dtype=float)
+    data = {}
+    for name, (dims, units, long_name) in VARIABLES.items():
+        values = np.array(getattr(record, name), dtype=float)
+        if values.size == 0:
+            values = values.reshape((0, 3) if len(dims) == 2 else (0,))
+        data[name] = (dims, values, {"units": units, "long_name": long_name})
+    coords = {
+        "time": ("time", t, {"units": "1/gammadot", "long_name": "time", "standard_name": "time"}),
+        "component": ("component", np.array(["x", "y", "z"]), {"long_name": "Cartesian component"}),
+    }
+    if shapes:
+        ts, nodes = zip(*shapes)
+        coords["shape_time"] = ("shape_time", np.array(ts), {"units": "1/gammadot", "long_name": "time of saved shapes"})
+        data["nodes"] = (("shape_time", "node", "component"), np.stack(nodes),
+                         {"units": "a", "long_name": "lab-frame positions of the mesh nodes"})
+    attrs = provenance(scene.to_dict(), status=status, reason=reason)
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def write_dataset(ds, path):
+    """Atomic NetCDF write: a temporary file beside ``path``, then a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_dataset(path):
+    """Load a file fully into memory (and close it, so it can be replaced)."""
+    with xr.open_dataset(path, engine="netcdf4") as ds:
+        return ds.load()
