@@ -45,6 +45,74 @@ def mobility(shape, aspect_ratio, inclination, height, level, elements):
     click.echo(f"force residual    {np.linalg.norm(m.force):.2e}, torque residual {np.linalg.norm(m.torque):.2e}")
 
 
+@cli.command()
+@click.argument("scene_file", type=click.Path(dir_okay=False))
+@click.option("--out", "-o", type=click.Path(dir_okay=False), default=None, help="trajectory file (default: SCENE.nc)")
+@click.option("--save-shapes", type=int, default=0, show_default=True, help="store node positions every K records (0: never)")
+@click.option("--quiet", "-q", is_flag=True, help="no progress bar")
+def simulate(scene_file, out, save_shapes, quiet):
+    """Simulate one trajectory of the scene in SCENE_FILE and write it as NetCDF."""
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from bemsweep.classify import classify_regime
+    from bemsweep.dynamics import simulate as run
+    from bemsweep.scene import load_scene
+    from bemsweep.trajectory import make_trajectory, write_dataset
+
+    scene = load_scene(scene_file)
+    if save_shapes < 0:
+        raise InputError(f"--save-shapes = {save_shapes}: must be >= 0")
+    out = Path(out) if out else Path(scene_file).with_suffix(".nc")
+    bar = tqdm(total=int(round(scene.time.t_end / scene.time.dt)), unit="step", disable=quiet, leave=False)
+
+    def progress(k, n):
+        bar.update(k - bar.n)
+
+    record, status, reason, shapes = run(scene, progress=progress, save_shapes=save_shapes)
+    bar.close()
+    ds = make_trajectory(record, scene, status, reason, shapes)
+    c = classify_regime(ds)
+    ds.attrs.update(_classification_attrs(c))
+    write_dataset(ds, out)
+    click.echo(f"{out}: {status}{' (' + reason + ')' if reason else ''}; regime {c.regime}"
+               + (f", period {c.period:.4g}" if np.isfinite(c.period) else "")
+               + (f" [{c.reason}]" if c.reason else ""))
+
+
+def _classification_attrs(c):
+    return {f"classification_{k}": (v if not isinstance(v, float) or np.isfinite(v) else "nan")
+            for k, v in c.as_dict().items()}
+
+
+@cli.command()
+@click.argument("files", nargs=-1, required=True, type=click.Path(exists=True, dir_okay=False))
+@click.option("--method", default="inclination", show_default=True)
+@click.option("--transient", type=float, default=0.25, show_default=True, help="fraction of the run dropped first")
+@click.option("--steady-tolerance", type=float, default=0.5, show_default=True, help="degrees")
+@click.option("--no-store", is_flag=True, help="print only; do not write the result into the files")
+def classify(files, method, transient, steady_tolerance, no_store):
+    """Classify saved trajectories: print the regime table and store it in each file."""
+    from bemsweep.classify import classify_regime
+    from bemsweep.trajectory import read_dataset, write_dataset
+
+    rows = []
+    for f in files:
+        ds = read_dataset(f)
+        c = classify_regime(ds, method, transient=transient, steady_tolerance=steady_tolerance)
+        rows.append((f, c))
+        if not no_store:
+            ds.attrs.update(_classification_attrs(c))
+            write_dataset(ds, f)
+    click.echo(f"{'file':<32} {'regime':<13} {'period':>8} {'theta_mean':>10} {'theta_amp':>9} "
+               f"{'D_mean':>8} {'D_amp':>8} {'conf':>5}  reason")
+    for f, c in rows:
+        click.echo(f"{str(f):<32} {c.regime:<13} {c.period:8.4g} {c.inclination_mean:10.4g} "
+                   f"{c.inclination_amplitude:9.4g} {c.deformation_mean:8.4g} {c.deformation_amplitude:8.4g} "
+                   f"{c.confidence:5.2f}  {c.reason}")
+
+
 def main(argv=None):
     """Entry point: bad input is one line on stderr and exit status 2."""
     try:

@@ -52,9 +52,10 @@ class RigidMotion:
     angular_velocity: np.ndarray  # Omega
     force: np.ndarray  # hydrodynamic force on the particle
     torque: np.ndarray  # about the reference point
-    traction: np.ndarray  # (ndof, 3) f = sigma . n at the collocation points
+    traction: np.ndarray  # (ndof, 3) f = sigma . n at the collocation points, p = 0 at infinity
     stresslet: np.ndarray  # (3, 3), symmetric and traceless
     null_multiplier: float  # coefficient of the null-space column; ~0 for a consistent solve
+    interior_pressure: float  # the density's constant pressure part, removed from the traction
 
 
 class RigidBodySolver:
@@ -138,13 +139,25 @@ class RigidBodySolver:
         A[n3:, :n3] = Q
         return sla.lu_factor(A, overwrite_a=True, check_finite=False)
 
-    def _motion(self, f, U, Om, lam):
+    @cached_property
+    def _interior_pressure_row(self):
+        """Row r with r . f = pressure of the single layer inside the body (a constant)."""
+        A = self.disc.assemble("single_layer_pressure", wall=self.wall, targets=self.center[None, :])
+        return A[0] * (-1.0 / (8.0 * np.pi))
+
+    def _motion(self, density, U, Om, lam):
+        """The single-layer density is the traction jump across S: the fluid traction plus
+        the pressure of the (rigid) interior flow, whose level the null-space constraint
+        fixed arbitrarily.  Subtracting that interior pressure leaves the traction of the
+        fluid with zero pressure at infinity, which is what loads an elastic body."""
         F, T, _, M = self._functionals
+        p_in = float(self._interior_pressure_row @ density.reshape(-1))
+        f = density - p_in * self.disc.target_normals
         fv = f.reshape(-1)
         first = f.T @ M  # int f_i r_j dS
         sym = 0.5 * (first + first.T)
         stresslet = sym - np.trace(sym) / 3.0 * np.eye(3)
-        return RigidMotion(np.asarray(U, float), np.asarray(Om, float), F @ fv, T @ fv, f, stresslet, float(lam))
+        return RigidMotion(np.asarray(U, float), np.asarray(Om, float), F @ fv, T @ fv, f, stresslet, float(lam), p_in)
 
     def ambient(self, shear_rate):
         return shear_flow(self.disc.targets, shear_rate).reshape(-1)

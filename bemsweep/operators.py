@@ -21,6 +21,8 @@ from bemsweep.kernels import (
     kelvin_traction,
     single_layer,
     single_layer_image,
+    single_layer_pressure,
+    single_layer_pressure_image,
     stress_flux,
     stress_flux_image,
 )
@@ -42,6 +44,8 @@ SINGLE_LAYER_IMAGE = 1  # the Blake image part of G^W(x, y)
 STRESS_FLUX = 2  # T_ijk(y, x) n_k(y): stress on the surface of a point force at x
 STRESS_FLUX_IMAGE = 3
 COULOMB = 4  # delta_ij / |x - y|
+PRESSURE = 6  # row 0: P_j(x, y), the pressure of a point force (off-surface targets only)
+PRESSURE_IMAGE = 7
 KELVIN_TRACTION = 5  # T_ij(x, y; n(y)), strongly singular: its diagonal comes from rigid modes
 NO_KERNEL = -1
 #: operator name -> (kernel id, its wall image id)
@@ -49,6 +53,7 @@ OPERATORS = {
     "single_layer": (SINGLE_LAYER, SINGLE_LAYER_IMAGE),
     "stress_flux": (STRESS_FLUX, STRESS_FLUX_IMAGE),
     "coulomb": (COULOMB, NO_KERNEL),
+    "single_layer_pressure": (PRESSURE, PRESSURE_IMAGE),
     "kelvin_traction": (KELVIN_TRACTION, NO_KERNEL),
 }
 
@@ -88,6 +93,10 @@ def evaluate_kernel(kid, x, y, n, params, out, work):
         coulomb(x, y, n, params, out, work)
     elif kid == KELVIN_TRACTION:
         kelvin_traction(x, y, n, params, out, work)
+    elif kid == PRESSURE:
+        single_layer_pressure(x, y, n, params, out, work)
+    elif kid == PRESSURE_IMAGE:
+        single_layer_pressure_image(x, y, n, params, out, work)
 
 
 @nb.njit(**_JIT)

@@ -113,7 +113,8 @@ class TimeSettings:
     scheme: str = "ab2"
     fixed_point_iterations: int = 0  # 0: the paper's lagged shape update
     fixed_point_tolerance: float = 1e-6
-    volume_tolerance: float = 0.02  # |V / V0 - 1| beyond this stops the run
+    volume_tolerance: float = 0.1  # |V / V0 - 1| beyond this stops the run (a blow-up guard: a
+    # compressible particle changes volume physically, by (1 - 2 nu) / E int X.t dS to first order)
     record_every: int = 1
 
     def check(self):
@@ -204,10 +205,7 @@ def scene_from_dict(data, source="scene"):
         tables[name] = cls(**kwargs)
     if "wall" not in tables:
         tables["wall"] = Wall(None)
-    scene = Scene(**tables).check()
-    if scene.effects.wall and scene.wall.height is None and "effects" in data and data["effects"].get("wall") is True:
-        raise InputError("effects.wall = true: needs a [wall] table with height")
-    return scene
+    return Scene(**tables).check()
 
 
 def load_scene(path):

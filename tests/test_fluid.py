@@ -7,7 +7,9 @@ from bemsweep import reference as ref
 from bemsweep.errors import MeshError
 from bemsweep.fluid import RigidBodySolver
 from bemsweep.geometry import Mesh, ellipsoid_mesh, icosphere, inclination_rotation, place, spheroid
-from bemsweep.operators import Discretisation
+from collections import Counter
+
+from bemsweep.operators import ASSEMBLY_COUNTS
 
 E_SHEAR = np.array([[0, 0, 0.5], [0, 0, 0], [0.5, 0, 0]])  # rate of strain of u = z e_x
 
@@ -79,16 +81,39 @@ def test_mobility_and_resistance_are_one_consistent_system(sphere_levels):
     np.testing.assert_allclose(a.force + b.force, c.force, rtol=1e-10, atol=1e-10)
 
 
-def test_operator_is_assembled_once_per_geometry(monkeypatch):
-    calls = []
-    original = Discretisation.assemble
-    monkeypatch.setattr(Discretisation, "assemble", lambda self, *a, **k: calls.append(a) or original(self, *a, **k))
+def test_operator_is_assembled_once_per_geometry():
+    before = Counter(ASSEMBLY_COUNTS)
     s = sphere_solver(1, height=2.0, wall=True)
     s.mobility(1.0)
     s.mobility(2.0)
     s.resistance([1, 0, 0])
     s.resistance([0, 0, 1], shear_rate=1.0)
-    assert len(calls) == 1
+    new = ASSEMBLY_COUNTS - before
+    assert new["single_layer+image"] == 1 and new["single_layer"] == 0
+    assert new["single_layer_pressure+image"] == 1  # the interior-pressure row, once
+
+
+def test_traction_is_the_fluid_traction_with_zero_pressure_at_infinity():
+    """On a no-slip surface n.sigma.n = -p: the normal traction must match the pressure
+    just outside (extrapolated to the surface), for a body whose density carries a
+    nonzero interior pressure."""
+    s = RigidBodySolver(place(spheroid("prolate", 0.5, 3), inclination_rotation(20.0)))
+    m = s.mobility(1.0)
+    assert abs(m.interior_pressure) > 0.05
+    x, n = s.disc.targets[::37], s.disc.target_normals[::37]
+    density = m.traction + m.interior_pressure * s.disc.target_normals
+
+    def pressure(points):
+        A = s.disc.assemble("single_layer_pressure", targets=points)
+        return -(A.reshape(len(points), 3, -1)[:, 0, :] @ density.reshape(-1)) / (8 * np.pi)
+
+    p1, p2, p3 = (pressure(x + h * n) for h in (0.015, 0.03, 0.045))
+    p_surface = 3 * p1 - 3 * p2 + p3  # quadratic extrapolation to the surface
+    normal_traction = np.einsum("ij,ij->i", m.traction[::37], n)
+    # the tolerance is well below the interior pressure that was removed
+    tol = 1e-2 * np.abs(normal_traction).max()
+    assert tol < 0.5 * abs(m.interior_pressure)
+    np.testing.assert_allclose(normal_traction, -p_surface, atol=tol)
 
 
 @pytest.mark.parametrize("theta, phi", [(0.0, 0.0), (90.0, np.pi / 2)])

@@ -11,6 +11,8 @@ from bemsweep.kernels.stokes import (
     stokeslet_sum,
     single_layer,
     single_layer_image,
+    single_layer_pressure,
+    single_layer_pressure_image,
     stress_flux,
     stress_flux_image,
 )
@@ -20,6 +22,8 @@ __all__ = [
     "kelvin_traction",
     "single_layer",
     "single_layer_image",
+    "single_layer_pressure",
+    "single_layer_pressure_image",
     "stress_flux",
     "stress_flux_image",
     "blake_image",

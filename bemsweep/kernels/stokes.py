@@ -204,6 +204,23 @@ def single_layer_image(x, y, n, params, out, work):
 
 
 @nb.njit(**_JIT)
+def single_layer_pressure(x, y, n, params, out, work):
+    """Row 0: the pressure vector P_j(x, y) of a point force at y (rows 1, 2 zero)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = 0.0
+    stokeslet_pressure(x, y, out[0])
+
+
+@nb.njit(**_JIT)
+def single_layer_pressure_image(x, y, n, params, out, work):
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = 0.0
+    blake_image_pressure(x, y, out[0])
+
+
+@nb.njit(**_JIT)
 def _contract_normal(T, n, out):
     for i in range(3):
         for j in range(3):

@@ -1,0 +1,132 @@
+"""Regime classification of a trajectory (``physics.md`` section 5), as a registry.
+
+A classifier takes a trajectory dataset and options and returns a
+:class:`Classification`.  ``classify_regime`` picks one by name; register a new one with
+``@register_classifier("name")`` and the test-suite runs it on the reference cases.
+"""
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from bemsweep.errors import InputError
+
+REGIMES = ("unclassified", "tank_treading", "tumbling", "trembling")
+CLASSIFIERS = {}
+
+
+def register_classifier(name):
+    def deco(fun):
+        CLASSIFIERS[name] = fun
+        return fun
+
+    return deco
+
+
+@dataclass(frozen=True)
+class Classification:
+    regime: str
+    period: float  # time for theta and D to repeat (a tumble: a 180 degree turn); NaN if steady
+    inclination_mean: float  # degrees; NaN while tumbling
+    inclination_amplitude: float  # half the peak-to-peak range, degrees
+    deformation_mean: float
+    deformation_amplitude: float
+    periods_observed: float
+    confidence: float  # 0..1: regularity of the repeats the period rests on
+    reason: str = ""
+
+    @property
+    def regime_code(self):
+        return REGIMES.index(self.regime)
+
+    def as_dict(self):
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class ClassifierOptions:
+    transient: float = 0.25  # fraction of the run dropped before judging
+    steady_tolerance: float = 0.5  # degrees: a smaller inclination amplitude is steady
+    deformation_tolerance: float = 0.01  # relative D amplitude that counts as steady
+    min_periods: float = 1.0  # repeats needed before a period is reported
+
+    def __post_init__(self):
+        if not 0.0 <= self.transient < 1.0:
+            raise InputError(f"classify.transient = {self.transient!r}: must be in [0, 1)")
+        for key in ("steady_tolerance", "deformation_tolerance", "min_periods"):
+            if not getattr(self, key) > 0:
+                raise InputError(f"classify.{key} = {getattr(self, key)!r}: must be > 0")
+
+
+def _unclassified(reason, theta=None, D=None):
+    """No regime; the statistics of what there is, if anything."""
+    def stats(v):
+        v = np.asarray(v if v is not None else [], dtype=float)
+        v = v[np.isfinite(v)]
+        return (float(v.mean()), float(np.ptp(v) / 2)) if v.size else (np.nan, np.nan)
+
+    return Classification("unclassified", np.nan, *stats(theta), *stats(D), 0.0, 0.0, reason)
+
+
+def _upward_crossings(t, y):
+    """Times where y crosses zero upward, linearly interpolated."""
+    i = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+    return t[i] - y[i] * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
+
+
+def _regularity(intervals):
+    if len(intervals) < 2:
+        return 0.5
+    return float(np.clip(1.0 - np.std(intervals) / np.mean(intervals), 0.0, 1.0))
+
+
+@register_classifier("inclination")
+def classify_by_inclination(ds, options):
+    """Judge from the unwrapped inclination theta(t) and the Taylor deformation D(t)."""
+    status = ds.attrs.get("status", "completed")
+    if status != "completed":
+        return _unclassified(f"run {status}: {ds.attrs.get('reason', '')}".strip())
+    t = ds["time"].values
+    if len(t) < 20 or t[-1] <= 0:
+        return _unclassified(f"too short: {len(t)} samples")
+    keep = t >= t[0] + options.transient * (t[-1] - t[0])
+    t, theta, D = t[keep], ds["inclination"].values[keep], ds["taylor_deformation"].values[keep]
+    if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(D))):
+        return _unclassified("non-finite inclination or deformation", theta, D)
+    span = t[-1] - t[0]
+    turn = theta[-1] - theta[0]
+    d_mean, d_amp = float(D.mean()), float(np.ptp(D) / 2)
+    rate = np.diff(theta)
+    if abs(turn) >= 180.0:
+        s = np.sign(turn) * theta  # increasing while it tumbles
+        if np.any(np.diff(s) < -1e-9):
+            return _unclassified("inclination turned through 180 degrees but not monotonically", theta, D)
+        # the times of successive half turns give the period and its regularity
+        marks = np.interp(s[0] + 180.0 * np.arange(int((s[-1] - s[0]) // 180.0) + 1), s, t)
+        period = float(np.mean(np.diff(marks)))
+        return Classification("tumbling", period, np.nan, 90.0, d_mean, d_amp, abs(turn) / 180.0,
+                              _regularity(np.diff(marks)))
+    if abs(turn) > 90.0 and np.all(np.sign(rate) == np.sign(turn)):
+        return _unclassified(f"too short: the axis turned {abs(turn):.0f} degrees monotonically, not yet 180", theta, D)
+    th_mean, th_amp = float(theta.mean()), float(np.ptp(theta) / 2)
+    half = len(t) // 2
+    late_amp = np.ptp(theta[half:]) / 2
+    steady = late_amp < options.steady_tolerance and np.ptp(D[half:]) / 2 <= options.deformation_tolerance * max(d_mean, 1e-12)
+    if steady:
+        return Classification("tank_treading", np.nan, float(theta[half:].mean()), float(late_amp),
+                              float(D[half:].mean()), float(np.ptp(D[half:]) / 2), np.nan, 1.0)
+    ups = _upward_crossings(t, theta - th_mean)
+    if len(ups) < options.min_periods + 1:
+        return _unclassified(f"too short: {max(len(ups) - 1, 0)} oscillation periods of theta observed", theta, D)
+    if np.ptp(theta[:half]) > 4.0 * np.ptp(theta[half:]):
+        return _unclassified("not converged: the oscillation is still decaying", theta, D)
+    intervals = np.diff(ups)
+    return Classification("trembling", float(intervals.mean()), th_mean, th_amp, d_mean, d_amp,
+                          float(len(intervals)), _regularity(intervals))
+
+
+def classify_regime(ds, method="inclination", **options):
+    """Classify a trajectory dataset; ``options`` are :class:`ClassifierOptions` fields."""
+    if method not in CLASSIFIERS:
+        raise InputError(f"classify.method = {method!r}: must be one of {', '.join(CLASSIFIERS)}")
+    return CLASSIFIERS[method](ds, ClassifierOptions(**options))

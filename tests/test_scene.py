@@ -1,0 +1,109 @@
+"""Scene files: validation with one-line errors naming the key, and the CLI's exit 2."""
+
+import subprocess
+import sys
+import tomllib
+
+import pytest
+
+from bemsweep.errors import InputError
+from bemsweep.scene import load_scene, scene_from_dict
+
+GOOD = """
+[particle]
+shape = "prolate"
+aspect_ratio = 0.87
+poisson_ratio = 0.3
+orientation = 0.0
+[flow]
+capillary_number = 0.1
+[wall]
+height = 2.0
+[effects]
+wall = true
+elasticity = true
+[mesh]
+level = 1
+[time]
+t_end = 0.0
+dt = 0.02
+scheme = "ab2"
+"""
+
+
+def test_a_good_scene_loads_and_round_trips(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(GOOD)
+    scene = load_scene(f)
+    assert scene.particle.aspect_ratio == 0.87 and scene.has_wall and scene.is_elastic
+    assert scene_from_dict(scene.to_dict()) == scene
+    assert scene.replace(**{"flow.capillary_number": 0.2}).flow.capillary_number == 0.2
+
+
+def test_no_wall_table_is_unbounded_and_ca_zero_is_rigid():
+    s = scene_from_dict({"flow": {"capillary_number": 0.0}})
+    assert not s.has_wall and not s.is_elastic
+    s = scene_from_dict({"wall": {"height": 3.0}, "effects": {"wall": False, "elasticity": False}, "flow": {"capillary_number": 0.1}})
+    assert not s.has_wall and not s.is_elastic
+
+
+BAD = [
+    ({"particle": {"colour": "red"}}, "particle.colour"),
+    ({"sweep": {}}, "sweep"),
+    ({"flow": {"capillary_number": "big"}}, "flow.capillary_number"),
+    ({"flow": {"capillary_number": -0.1}}, "flow.capillary_number"),
+    ({"particle": {"aspect_ratio": 0.0}}, r"particle.aspect_ratio = 0.0: must be in \(0, 1\]"),
+    ({"particle": {"aspect_ratio": 1.2}}, "particle.aspect_ratio"),
+    ({"particle": {"poisson_ratio": 0.5}}, r"particle.poisson_ratio = 0.5: must be in \[0, 0.5\)"),
+    ({"particle": {"shape": "cube"}}, "particle.shape"),
+    ({"time": {"dt": 0.0}}, "time.dt"),
+    ({"time": {"dt": -1.0}}, "time.dt"),
+    ({"time": {"scheme": "rk9"}}, "time.scheme"),
+    ({"mesh": {"level": 1.5}}, "mesh.level"),
+    ({"effects": {"wall": "yes"}}, "effects.wall"),
+]
+
+
+@pytest.mark.parametrize("data, key", BAD)
+def test_bad_scenes_name_the_key(data, key):
+    with pytest.raises(InputError, match=key):
+        scene_from_dict(data)
+
+
+def _cli(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "bemsweep.cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+@pytest.mark.parametrize(
+    "edit, key",
+    [
+        (("[flow]", "[flow]\nunknown = 1"), "flow.unknown"),
+        (("aspect_ratio = 0.87", 'aspect_ratio = "thin"'), "particle.aspect_ratio"),
+        (("capillary_number = 0.1", "capillary_number = -0.1"), "flow.capillary_number"),
+        (("aspect_ratio = 0.87", "aspect_ratio = 0.0"), "particle.aspect_ratio"),
+        (("aspect_ratio = 0.87", "aspect_ratio = 1.5"), "particle.aspect_ratio"),
+        (("poisson_ratio = 0.3", "poisson_ratio = 0.5"), "particle.poisson_ratio"),
+        (("height = 2.0", "height = 0.9"), "wall.height"),  # the body reaches below z = 0
+        (("dt = 0.02", "dt = 0.0"), "time.dt"),
+        (("t_end = 0.0", "t_end = 0.0\nt_end = 1.0"), "not valid TOML"),
+    ],
+)
+def test_simulate_refuses_bad_scenes_with_exit_2_and_writes_nothing(tmp_path, edit, key):
+    f = tmp_path / "s.toml"
+    f.write_text(GOOD.replace(*edit))
+    existing = tmp_path / "old.nc"
+    existing.write_bytes(b"previous result")
+    for out in (tmp_path / "new.nc", existing):
+        r = _cli("simulate", str(f), "--out", str(out), "-q", cwd=tmp_path)
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and key in lines[0] and "Traceback" not in r.stderr
+    assert not (tmp_path / "new.nc").exists()
+    assert existing.read_bytes() == b"previous result"
+
+
+def test_stored_scene_is_valid_toml(tmp_path):
+    from bemsweep.trajectory import _toml_dumps
+
+    scene = scene_from_dict(tomllib.loads(GOOD))
+    assert scene_from_dict(tomllib.loads(_toml_dumps(scene.to_dict()))) == scene
