@@ -5,7 +5,7 @@ A classifier takes a trajectory dataset and options and returns a
 ``@register_classifier("name")`` and the test-suite runs it on the reference cases.
 """
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -34,6 +34,7 @@ class Classification:
     periods_observed: float
     confidence: float  # 0..1: regularity of the repeats the period rests on
     reason: str = ""
+    height_drift: float = np.nan  # mean d(z_c)/dt over the judged window: lift (> 0) or approach
 
     @property
     def regime_code(self):
@@ -125,8 +126,20 @@ def classify_by_inclination(ds, options):
                           float(len(intervals)), _regularity(intervals))
 
 
+def height_drift(ds, transient):
+    """Mean vertical velocity of the centroid after the transient (NaN if not recorded)."""
+    if "centroid" not in ds or ds["time"].size < 2:
+        return np.nan
+    t = ds["time"].values
+    keep = t >= t[0] + transient * (t[-1] - t[0])
+    z = ds["centroid"].values[keep, 2]
+    return float((z[-1] - z[0]) / (t[keep][-1] - t[keep][0])) if keep.sum() > 1 else np.nan
+
+
 def classify_regime(ds, method="inclination", **options):
     """Classify a trajectory dataset; ``options`` are :class:`ClassifierOptions` fields."""
     if method not in CLASSIFIERS:
         raise InputError(f"classify.method = {method!r}: must be one of {', '.join(CLASSIFIERS)}")
-    return CLASSIFIERS[method](ds, ClassifierOptions(**options))
+    opts = ClassifierOptions(**options)
+    result = CLASSIFIERS[method](ds, opts)
+    return replace(result, height_drift=height_drift(ds, opts.transient))

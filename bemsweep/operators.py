@@ -13,7 +13,6 @@ from functools import cached_property
 
 import numba as nb
 import numpy as np
-from numba import literally
 
 from bemsweep.errors import InputError
 from bemsweep.kernels import (
@@ -37,8 +36,10 @@ from bemsweep.quadrature import (
 _JIT = dict(cache=True, nogil=True, fastmath=True, error_model="numpy")
 
 # Operators, by kernel id; each id names a kernel of the uniform signature in
-# bemsweep.kernels.  Ids are compile-time literals: every (kernel, image) pair gets its
-# own cached machine code with the kernel inlined into the quadrature loops.
+# bemsweep.kernels.  The assembler receives an id as the *length of a tuple*: a type, so
+# every (kernel, image) pair gets its own cached machine code in which the id is a
+# constant and the kernel is inlined into the quadrature loops (a runtime id costs 3x,
+# and numba's literal dispatch re-resolves on every call).
 SINGLE_LAYER = 0  # G_ij(x, y): velocity at x of a point force at y
 SINGLE_LAYER_IMAGE = 1  # the Blake image part of G^W(x, y)
 STRESS_FLUX = 2  # T_ijk(y, x) n_k(y): stress on the surface of a point force at x
@@ -79,8 +80,10 @@ def element_type(name):
 
 
 @nb.njit(**_JIT)
-def evaluate_kernel(kid, x, y, n, params, out, work):
-    """Kernel ``kid`` at one pair; with a literal ``kid`` the branches fold away."""
+def evaluate_kernel(kernel, x, y, n, params, out, work):
+    """The kernel of a :func:`kernel_marker` at one pair.  Each marker type compiles its
+    own copy of this function, in which the id is a constant and the branches fold away."""
+    kid = len(kernel) - 1
     if kid == SINGLE_LAYER:
         single_layer(x, y, n, params, out, work)
     elif kid == SINGLE_LAYER_IMAGE:
@@ -112,19 +115,19 @@ def _accumulate(row, dofs, e, phi, q, c, K):
 
 
 @nb.njit(**_JIT)
-def _integrate_points(kid, x, params, X, dofs, e, order, pts, wts, scale, row, buf):
+def _integrate_points(kernel, x, params, X, dofs, e, order, pts, wts, scale, row, buf):
     """Add the rule (pts, wts) on element e with nodes X; ``scale`` multiplies wts."""
     K, work, scratch, y, n, phi = buf
     for q in range(pts.shape[0]):
         J = map_point(X, pts[q, 0], pts[q, 1], y, n, scratch)
         density_basis(order, pts[q, 0], pts[q, 1], phi[0])
-        evaluate_kernel(kid, x, y, n, params, K, work)
+        evaluate_kernel(kernel, x, y, n, params, K, work)
         _accumulate(row, dofs, e, phi, 0, scale * wts[q] * J, K)
     return pts.shape[0]
 
 
 @nb.njit(**_JIT)
-def _integrate_adaptive(kid, x, params, pole, X, dofs, e, order, size, ratio, max_depth, base_pts, base_w, row, buf,
+def _integrate_adaptive(kernel, x, params, pole, X, dofs, e, order, size, ratio, max_depth, base_pts, base_w, row, buf,
                         stack, sub):
     """Midpoint subdivision of the reference triangle until each leaf lies ``ratio`` of
     its size away from ``pole``; the base rule on every leaf."""
@@ -152,7 +155,7 @@ def _integrate_adaptive(kid, x, params, pole, X, dofs, e, order, size, ratio, ma
                 t = base_pts[q, 1]
                 sub[q, 0] = a0 + s * (b0 - a0) + t * (c0 - a0)
                 sub[q, 1] = a1 + s * (b1 - a1) + t * (c1 - a1)
-            count += _integrate_points(kid, x, params, X, dofs, e, order, sub, base_w, 0.25**depth, row, buf)
+            count += _integrate_points(kernel, x, params, X, dofs, e, order, sub, base_w, 0.25**depth, row, buf)
         else:
             ab0, ab1 = 0.5 * (a0 + b0), 0.5 * (a1 + b1)
             bc0, bc1 = 0.5 * (b0 + c0), 0.5 * (b1 + c1)
@@ -172,12 +175,12 @@ def _integrate_adaptive(kid, x, params, pole, X, dofs, e, order, size, ratio, ma
 
 
 @nb.njit(**_JIT)
-def _integrate_far(kid, x, params, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n):
+def _integrate_far(kernel, x, params, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n):
     for q in range(far_pts.shape[1]):
         for k in range(3):
             y[k] = far_pts[e, q, k]
             n[k] = far_nrm[e, q, k]
-        evaluate_kernel(kid, x, y, n, params, K, work)
+        evaluate_kernel(kernel, x, y, n, params, K, work)
         _accumulate(row, dofs, e, far_phi, q, far_w[e, q], K)
     return far_pts.shape[1]
 
@@ -189,17 +192,16 @@ def _is_far(pole, c, e, limit):
 
 
 @nb.njit(parallel=True, **_JIT)
-def assemble(kid, image_kid, params, targets, geom, sing, far, opts):
+def assemble(kernel, image_kernel, params, targets, geom, sing, far, opts):
     """Dense matrix A (3 n_targets, 3 ndof) with
     ``A[3i:3i+3, 3a:3a+3] = int K(x_i, y) phi_a(y) dS(y)`` (+ the image kernel).
 
-    ``kid`` and ``image_kid`` (NO_KERNEL: no wall) are literal kernel ids.
+    ``kernel`` and ``image_kernel`` are :func:`kernel_marker` tuples (the image one empty
+    without a wall).
 
     Target ``i`` is singular on the elements ``sing_elem[sing_ptr[i]:sing_ptr[i+1]]``
     at their local node ``sing_local``, where the singular rule ``sing_pts[local]`` applies.
     """
-    literally(kid)
-    literally(image_kid)
     X, dofs, centroids, sizes = geom
     sing_ptr, sing_elem, sing_local, sing_pts, sing_w = sing
     far_pts, far_nrm, far_w, far_phi, base_pts, base_w = far
@@ -228,7 +230,7 @@ def assemble(kid, image_kid, params, targets, geom, sing, far, opts):
         for s in range(lo, hi):
             e = sing_elem[s]
             loc = sing_local[s]
-            count += _integrate_points(kid, x, params, X[e], dofs, e, order, sing_pts[loc], sing_w[loc], 1.0, row, buf)
+            count += _integrate_points(kernel, x, params, X[e], dofs, e, order, sing_pts[loc], sing_w[loc], 1.0, row, buf)
         for e in range(ne):
             limit = ratio * sizes[e]
             singular = False
@@ -237,18 +239,23 @@ def assemble(kid, image_kid, params, targets, geom, sing, far, opts):
                     singular = True
             if not singular:
                 if _is_far(x, centroids, e, limit):
-                    count += _integrate_far(kid, x, params, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
+                    count += _integrate_far(kernel, x, params, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
                 else:
-                    count += _integrate_adaptive(kid, x, params, x, X[e], dofs, e, order, sizes[e], ratio, max_depth,
+                    count += _integrate_adaptive(kernel, x, params, x, X[e], dofs, e, order, sizes[e], ratio, max_depth,
                                         base_pts, base_w, row, buf, stack, sub)
-            if image_kid != NO_KERNEL:
+            if len(image_kernel) > 0:
                 if _is_far(image, centroids, e, limit):
-                    count += _integrate_far(image_kid, x, params, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
+                    count += _integrate_far(image_kernel, x, params, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
                 else:
-                    count += _integrate_adaptive(image_kid, x, params, image, X[e], dofs, e, order, sizes[e], ratio, max_depth,
+                    count += _integrate_adaptive(image_kernel, x, params, image, X[e], dofs, e, order, sizes[e], ratio, max_depth,
                                         base_pts, base_w, row, buf, stack, sub)
         evaluations[i] = count
     return A, evaluations
+
+
+def kernel_marker(kid):
+    """The kernel id as a type: a tuple of ``kid + 1`` zeros (NO_KERNEL: the empty tuple)."""
+    return (0,) * (kid + 1)
 
 
 def _stack_rules(rules):
@@ -376,5 +383,6 @@ class Discretisation:
         ASSEMBLY_COUNTS[operator + ("+image" if wall else "")] += 1
         targets = np.ascontiguousarray(targets, dtype=float)
         params = np.asarray(params, dtype=float)
-        A, evaluations = assemble(kid, image if wall else NO_KERNEL, params, targets, geom, sing, far, opts)
+        A, evaluations = assemble(kernel_marker(kid), kernel_marker(image if wall else NO_KERNEL), params,
+                                  targets, geom, sing, far, opts)
         return (A, int(evaluations.sum())) if count else A

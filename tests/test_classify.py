@@ -1,0 +1,62 @@
+"""Classifiers on synthetic trajectories with a known answer; every registered one."""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from bemsweep.classify import CLASSIFIERS, REGIMES, classify_regime
+
+
+def synthetic(theta, D, t, status="completed"):
+    return xr.Dataset({"inclination": ("time", theta), "taylor_deformation": ("time", D)},
+                      coords={"time": t}, attrs={"status": status, "reason": "stopped" if status != "completed" else ""})
+
+
+T = np.linspace(0, 40, 2001)
+CASES = {
+    # Jeffery-like tumbling: 180 degrees every 7.5
+    "tumbling": (-(180 / 7.5) * T + 10 * np.sin(2 * np.pi * T / 7.5), 0.3 + 0.05 * np.cos(4 * np.pi * T / 7.5), 7.5),
+    # trembling: bounded oscillation of theta and D with period 6
+    "trembling": (20 + 15 * np.sin(2 * np.pi * T / 6.0), 0.1 + 0.02 * np.sin(2 * np.pi * T / 6.0), 6.0),
+    # tank-treading: a decaying transient, then steady
+    "tank_treading": (45 - 10 * np.exp(-T), 0.0625 * (1 - np.exp(-2 * T)), np.nan),
+}
+
+
+@pytest.mark.parametrize("method", sorted(CLASSIFIERS))
+@pytest.mark.parametrize("regime", sorted(CASES))
+def test_classifiers_recover_the_regime_and_period(method, regime):
+    theta, D, period = CASES[regime]
+    c = classify_regime(synthetic(theta, D, T), method)
+    assert c.regime == regime
+    assert c.regime_code == REGIMES.index(regime)
+    if np.isfinite(period):
+        assert c.period == pytest.approx(period, rel=1e-2)
+        assert c.confidence > 0.9
+    else:
+        assert np.isnan(c.period)
+        assert c.inclination_mean == pytest.approx(45.0, abs=1e-3)
+        assert c.deformation_mean == pytest.approx(0.0625, rel=1e-3)
+
+
+def test_a_failed_or_short_run_is_never_classified_from_its_stub():
+    theta, D, _ = CASES["tumbling"]
+    c = classify_regime(synthetic(theta, D, T, status="failed"))
+    assert c.regime == "unclassified" and "failed" in c.reason
+    short = T < 5.0  # less than one tumble
+    c = classify_regime(synthetic(theta[short], D[short], T[short]))
+    assert c.regime == "unclassified" and "too short" in c.reason
+    theta, D, _ = CASES["trembling"]
+    short = T < 4.0
+    c = classify_regime(synthetic(theta[short], D[short], T[short]))
+    assert c.regime == "unclassified" and "too short" in c.reason
+
+
+def test_unknown_method_and_bad_options_are_input_errors():
+    from bemsweep.errors import InputError
+
+    theta, D, _ = CASES["trembling"]
+    with pytest.raises(InputError, match="classify.method"):
+        classify_regime(synthetic(theta, D, T), "magic")
+    with pytest.raises(InputError, match="classify.transient"):
+        classify_regime(synthetic(theta, D, T), transient=1.5)
