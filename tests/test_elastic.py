@@ -149,3 +149,23 @@ def test_linear_stress_and_strain_are_inverse(vals, nu, G):
 def test_poisson_ratio_out_of_range_is_refused(nu):
     with pytest.raises(InputError, match=r"particle.poisson_ratio .* \[0, 0.5\)"):
         elastic_compliance(icosphere(1), nu)
+
+
+@pytest.mark.parametrize("nu", [0.0, 0.3, 0.45])
+def test_volume_change_obeys_bettis_reciprocal_theorem(nu):
+    """For any balanced traction t, int u.n dS = (1 - 2 nu) / E int x.t dS (reciprocity with
+    the uniform-tension solution).  This is why a compressible particle in shear changes
+    volume at first order in Ca when its shape makes int x.t nonzero."""
+    mesh = spheroid("prolate", 0.5, 2)
+    ec = elastic_compliance(mesh, nu)
+    x = mesh.nodes - mesh.centroid
+    n = mesh.node_normals
+    # a smooth load that is not a constant stress: pressure ~ x^2 plus a shear
+    t = (0.7 * x[:, :1] ** 2 - 0.2 * x[:, 2:] ** 2) * n + n @ LOADS["shear"] * x[:, 1:2]
+    t_bal, _ = ec.balance(t)
+    u, _ = ec.displacement(t_bal, shear_modulus=1.5)
+    dV = np.sum(u * ec.disc.normal_weights)  # int u.n dS, the linear volume change
+    xt = np.trace(t_bal.T @ (ec.disc.first_moments - ec.disc.weights[:, None] * mesh.centroid))
+    E = 2 * 1.5 * (1 + nu)
+    assert abs(xt) > 0.5
+    assert dV == pytest.approx((1 - 2 * nu) / E * xt, rel=1e-2)
