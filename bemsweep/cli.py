@@ -87,30 +87,90 @@ def _classification_attrs(c):
 
 
 @cli.command()
-@click.argument("files", nargs=-1, required=True, type=click.Path(exists=True, dir_okay=False))
+@click.argument("paths", nargs=-1, required=True, type=click.Path(exists=True))
 @click.option("--method", default="inclination", show_default=True)
 @click.option("--transient", type=float, default=0.25, show_default=True, help="fraction of the run dropped first")
 @click.option("--steady-tolerance", type=float, default=0.5, show_default=True, help="degrees")
-@click.option("--no-store", is_flag=True, help="print only; do not write the result into the files")
-def classify(files, method, transient, steady_tolerance, no_store):
-    """Classify saved trajectories: print the regime table and store it in each file."""
+@click.option("--no-store", is_flag=True, help="print only; write nothing")
+def classify(paths, method, transient, steady_tolerance, no_store):
+    """Classify saved trajectories (files), or re-classify a sweep folder and rewrite its
+    phase.nc without simulating anything."""
+    from pathlib import Path
+
     from bemsweep.classify import classify_regime
     from bemsweep.trajectory import read_dataset, write_dataset
 
+    options = dict(transient=transient, steady_tolerance=steady_tolerance)
     rows = []
-    for f in files:
-        ds = read_dataset(f)
-        c = classify_regime(ds, method, transient=transient, steady_tolerance=steady_tolerance)
-        rows.append((f, c))
+    for path in map(Path, paths):
+        if path.is_dir():
+            ds = _write_phase(path, method=method, **options) if not no_store else None
+            click.echo(f"{path / 'phase.nc'}: re-classified" if ds is not None else f"{path}: (no-store)")
+            continue
+        ds = read_dataset(path)
+        c = classify_regime(ds, method, **options)
+        rows.append((path, c))
         if not no_store:
             ds.attrs.update(_classification_attrs(c))
-            write_dataset(ds, f)
-    click.echo(f"{'file':<32} {'regime':<13} {'period':>8} {'theta_mean':>10} {'theta_amp':>9} "
-               f"{'D_mean':>8} {'D_amp':>8} {'conf':>5}  reason")
+            write_dataset(ds, path)
+    if rows:
+        click.echo(f"{'file':<32} {'regime':<13} {'period':>8} {'theta_mean':>10} {'theta_amp':>9} "
+                   f"{'D_mean':>8} {'D_amp':>8} {'conf':>5}  reason")
     for f, c in rows:
         click.echo(f"{str(f):<32} {c.regime:<13} {c.period:8.4g} {c.inclination_mean:10.4g} "
                    f"{c.inclination_amplitude:9.4g} {c.deformation_mean:8.4g} {c.deformation_amplitude:8.4g} "
                    f"{c.confidence:5.2f}  {c.reason}")
+
+
+def _write_phase(folder, **classifier_options):
+    from bemsweep.sweep import SweepStore, build_phase, load_sweep
+    from bemsweep.trajectory import write_dataset
+
+    store = SweepStore(folder)
+    if not store.config_file.exists():
+        raise InputError(f"{folder}: not a sweep folder (no sweep.toml)")
+    ds = build_phase(load_sweep(store.config_file), store, **classifier_options)
+    write_dataset(ds, store.root / "phase.nc")
+    return ds
+
+
+@cli.command()
+@click.argument("config_file", type=click.Path(dir_okay=False))
+@click.option("--out", "-o", type=click.Path(file_okay=False), required=True, help="sweep folder")
+@click.option("--jobs", "-j", type=int, default=None, help="local worker processes (default: all cores)")
+@click.option("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
+@click.option("--retry-failed", is_flag=True, help="run failed points again")
+@click.option("--update", is_flag=True, help="allow a changed config in an existing folder (records stay)")
+@click.option("--quiet", "-q", is_flag=True, help="no progress bar")
+def run(config_file, out, jobs, scheduler, retry_failed, update, quiet):
+    """Run the sweep in CONFIG_FILE into OUT: one record per point, then OUT/phase.nc."""
+    from bemsweep.sweep import load_sweep, run_sweep
+
+    if jobs is not None and jobs < 1:
+        raise InputError(f"--jobs = {jobs}: must be >= 1")
+    config = load_sweep(config_file)
+    store, counts = run_sweep(config, out, jobs=jobs, scheduler=scheduler, retry_failed=retry_failed,
+                              update=update, progress=not quiet)
+    ds = _write_phase(store.root)
+    click.echo(f"{counts['total']} points: {counts['skipped']} already done, {counts['completed']} completed, "
+               f"{counts['failed']} failed")
+    click.echo(f"records: {store.runs}/  phase: {store.root / 'phase.nc'}")
+    if "transition_aspect_ratio" in ds:
+        tr = ds["transition_aspect_ratio"]
+        click.echo("transition aspect ratio: " + ", ".join(
+            f"{float(v):.3f}" if np.isfinite(v) else "none" for v in np.atleast_1d(tr.values).ravel()))
+
+
+@cli.command()
+@click.argument("phase_file", type=click.Path(exists=True, dir_okay=False))
+@click.option("--output", "-o", type=click.Path(dir_okay=False), default="phase.png", show_default=True)
+def plot(phase_file, output):
+    """Plot the regime map of a phase dataset with the transition curve."""
+    from bemsweep.plotting import plot_phase
+    from bemsweep.trajectory import read_dataset
+
+    plot_phase(read_dataset(phase_file), output)
+    click.echo(output)
 
 
 def main(argv=None):

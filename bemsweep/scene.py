@@ -161,6 +161,26 @@ class Scene:
             out[f.name] = {k: v for k, v in table.items() if v is not None}
         return out
 
+    def identity(self):
+        """The scene less the keys that cannot change its result (a sweep point's
+        identity): the elastic settings of a rigid run, the axes a shape ignores."""
+        d = self.to_dict()
+        p = d["particle"]
+        if self.particle.shape == "sphere":
+            p.pop("aspect_ratio"), p.pop("semi_axes"), p.pop("orientation")
+        elif self.particle.shape == "ellipsoid":
+            p.pop("aspect_ratio")
+        else:
+            p.pop("semi_axes")
+        if not self.is_elastic:
+            p.pop("poisson_ratio")
+            d["mesh"].pop("elastic_order")
+            d["flow"].pop("capillary_number")
+            for k in ("fixed_point_iterations", "fixed_point_tolerance"):
+                d["time"].pop(k)
+            d["effects"] = {"wall": self.has_wall}
+        return d
+
     def replace(self, **dotted):
         """A copy with dotted keys changed, e.g. ``replace(**{"flow.capillary_number": 0.1})``."""
         return scene_from_dict(_merge(self.to_dict(), dotted))

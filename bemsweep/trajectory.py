@@ -46,10 +46,13 @@ def _toml_dumps(data):
             return "[" + ", ".join(value(x) for x in v) + "]"
         return repr(float(v)) if isinstance(v, float) else str(v)
 
+    def key(k):
+        return k if k.replace("_", "").replace("-", "").isalnum() else json.dumps(k)
+
     lines = []
     for table, entries in data.items():
         lines.append(f"[{table}]")
-        lines += [f"{k} = {value(v)}" for k, v in entries.items()]
+        lines += [f"{key(k)} = {value(v)}" for k, v in entries.items()]
         lines.append("")
     return "\n".join(lines)
 

@@ -1,0 +1,68 @@
+"""The on-disk store of a sweep: one record per point, written by the parent alone.
+
+    DIR/sweep.toml        the config that made it (a different config is refused)
+    DIR/runs/<id>.nc      one trajectory per point, its status in the attributes
+    DIR/phase.nc          the phase dataset, rebuilt from the records
+
+Every file is written atomically, so a killed sweep leaves only whole records, and a
+rerun finds them by the point identity (``bemsweep.sweep.config.point_id``).
+"""
+
+import os
+import tempfile
+from pathlib import Path
+
+from bemsweep.errors import InputError
+from bemsweep.trajectory import _toml_dumps, read_dataset, write_dataset
+
+
+class SweepStore:
+    def __init__(self, root):
+        self.root = Path(root)
+        self.runs = self.root / "runs"
+
+    @property
+    def config_file(self):
+        return self.root / "sweep.toml"
+
+    def claim(self, config, update=False):
+        """Make DIR for ``config``; an existing DIR of another config is refused unless
+        ``update`` (its records stay; the config file is replaced)."""
+        text = _toml_dumps(config.to_dict())
+        if self.config_file.exists():
+            if self.config_file.read_text() != text and not update:
+                raise InputError(
+                    f"--out {self.root}: holds a sweep of another config; use a new --out, or --update "
+                    "to run the changed points there (existing records are kept)"
+                )
+        elif self.root.exists() and any(self.root.iterdir()):
+            raise InputError(f"--out {self.root}: exists and is not a bemsweep sweep folder")
+        self.runs.mkdir(parents=True, exist_ok=True)
+        _atomic_text(self.config_file, text)
+
+    def path(self, pid):
+        return self.runs / f"{pid}.nc"
+
+    def status(self, pid):
+        """'completed', 'failed' or None (no record)."""
+        p = self.path(pid)
+        if not p.exists():
+            return None
+        try:
+            return read_dataset(p).attrs.get("status", "failed")
+        except (OSError, ValueError):
+            return None  # unreadable: run it again
+
+    def write(self, pid, ds):
+        write_dataset(ds, self.path(pid))
+
+    def read(self, pid):
+        return read_dataset(self.path(pid))
+
+
+def _atomic_text(path, text):
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
