@@ -1,0 +1,186 @@
+"""Sweeps: resumable after a real kill, the same on Dask, refusing bad configs early."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from bemsweep.errors import InputError
+from bemsweep.scene import scene_from_dict
+from bemsweep.sweep import point_id, sweep_from_dict
+
+RIGID = """
+[particle]
+shape = "prolate"
+orientation = 0.0
+[flow]
+capillary_number = 0.0
+[mesh]
+level = 1
+[time]
+t_end = {t_end}
+dt = 0.05
+scheme = "rk2"
+[sweep]
+"particle.aspect_ratio" = {{start = 0.4, stop = 0.85, num = {num}}}
+"particle.orientation" = [0.0, 10.0]
+"""
+
+
+def cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "bemsweep.cli", *map(str, args)], capture_output=True,
+                          text=True, **kw)
+
+
+def records(folder):
+    runs = folder / "runs"
+    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in runs.glob("*.nc")} if runs.exists() else {}
+
+
+def same_phase(a, b):
+    a, b = xr.open_dataset(a), xr.open_dataset(b)
+    assert set(a.data_vars) == set(b.data_vars)
+    for name in a.data_vars:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+    assert a.attrs["config"] == b.attrs["config"]
+
+
+def test_a_killed_sweep_resumes_without_redoing_finished_points(tmp_path):
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(RIGID.format(t_end=24.0, num=8))
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "bemsweep.cli", "run", str(cfg), "--out", str(out), "-j", "1", "-q"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while len(records(out)) < 3 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    before = records(out)
+    assert 3 <= len(before) < 16, "the kill must land mid-sweep"
+    assert not (out / "phase.nc").exists()
+    r = cli("run", cfg, "--out", out, "-j", "2", "-q")
+    assert r.returncode == 0, r.stderr
+    assert f"{len(before)} already done" in r.stdout
+    after = records(out)
+    assert len(after) == 16
+    for name, stamp in before.items():
+        assert after[name] == stamp, f"{name} was recomputed"
+    full = tmp_path / "full"
+    assert cli("run", cfg, "--out", full, "-j", "2", "-q").returncode == 0
+    same_phase(out / "phase.nc", full / "phase.nc")
+
+
+def test_a_dask_cluster_gives_the_same_phase_dataset(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(RIGID.format(t_end=8.0, num=3))
+    assert cli("run", cfg, "--out", tmp_path / "local", "-j", "2", "-q").returncode == 0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        r = cli("run", cfg, "--out", tmp_path / "dask", "--scheduler", cluster.scheduler_address, "-q")
+    assert r.returncode == 0, r.stderr
+    same_phase(tmp_path / "local" / "phase.nc", tmp_path / "dask" / "phase.nc")
+
+
+BAD = [
+    ('"flow.viscosity" = [1, 2]', "sweep.flow.viscosity"),
+    ('"particle.aspect_ratio" = []', "sweep.particle.aspect_ratio: empty"),
+    ('"particle.aspect_ratio" = {start = 0.5, stop = 1.0, num = 0}', "sweep.particle.aspect_ratio.num"),
+    ('"particle.aspect_ratio" = [0.5, 1.2]', "particle.aspect_ratio = 1.2"),
+    ('"wall.height" = [3.0, 0.5]', "wall.height"),
+]
+
+
+@pytest.mark.parametrize("axis, key", BAD)
+def test_bad_configs_exit_2_naming_the_key_before_anything_runs(tmp_path, axis, key):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text('[particle]\nshape = "prolate"\naspect_ratio = 0.7\n[wall]\nheight = 3.0\n'
+                   f'[mesh]\nlevel = 1\n[sweep]\n{axis}\n')
+    r = cli("run", cfg, "--out", tmp_path / "out", "-q")
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and key in lines[0], r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_another_config_never_overwrites_a_sweep_folder(tmp_path):
+    cfg = tmp_path / "a.toml"
+    cfg.write_text(RIGID.format(t_end=2.0, num=2))
+    out = tmp_path / "out"
+    assert cli("run", cfg, "--out", out, "-q").returncode == 0
+    before = records(out)
+    phase = (out / "phase.nc").read_bytes()
+    other = tmp_path / "b.toml"
+    other.write_text(RIGID.format(t_end=2.0, num=3))
+    r = cli("run", other, "--out", out, "-q")
+    assert r.returncode == 2 and "another config" in r.stderr
+    assert records(out) == before and (out / "phase.nc").read_bytes() == phase
+    r = cli("run", other, "--out", out, "-q", "--update")
+    assert r.returncode == 0
+    after = records(out)
+    assert all(after[k] == v for k, v in before.items())  # old records stay
+    assert len(after) > len(before)
+
+
+def test_a_failed_point_is_recorded_and_the_sweep_goes_on(tmp_path):
+    cfg = tmp_path / "f.toml"
+    cfg.write_text('[particle]\nshape = "prolate"\naspect_ratio = 0.6\n[flow]\ncapillary_number = 0.1\n'
+                   '[mesh]\nlevel = 0\n[time]\nt_end = 0.6\ndt = 0.1\n'
+                   '[sweep]\n"time.volume_tolerance" = [1e-6, 0.5]\n')
+    out = tmp_path / "out"
+    r = cli("run", cfg, "--out", out, "-q")
+    assert r.returncode == 0 and "1 completed, 1 failed" in r.stdout
+    ph = xr.open_dataset(out / "phase.nc")
+    assert list(ph.status.values) == [2, 1]  # failed, completed
+    assert "volume" in str(ph.reason.values[0]) and ph.regime.values[0] == 0
+    stamp = records(out)
+    r = cli("run", cfg, "--out", out, "-q", "--retry-failed")
+    assert "1 already done" in r.stdout
+    changed = [k for k, v in records(out).items() if stamp[k] != v]
+    assert len(changed) == 1  # only the failed point ran again
+
+
+def test_phase_dataset_conventions_and_reclassification(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(RIGID.format(t_end=16.0, num=2))  # periods 9.1 and 7.2: more than one turn each
+    out = tmp_path / "out"
+    assert cli("run", cfg, "--out", out, "-q").returncode == 0
+    ph = xr.open_dataset(out / "phase.nc")
+    assert ph.regime.dtype == np.int8
+    assert ph.regime.attrs["flag_meanings"] == "unclassified tank_treading tumbling trembling"
+    assert list(ph.regime.attrs["flag_values"]) == [0, 1, 2, 3]
+    assert ph.aspect_ratio.attrs["sweep_key"] == "particle.aspect_ratio" and ph.orientation.attrs["units"] == "degree"
+    for name in ("period", "inclination_mean", "inclination_amplitude", "deformation_mean", "deformation_amplitude"):
+        assert ph[name].attrs["units"] and ph[name].attrs["long_name"]
+    assert np.all(np.isnan(ph.transition_aspect_ratio.values))  # rigid: nothing but tumbling
+    assert ph.attrs["ca_definition"] == "mu*gammadot/G" and ph.attrs["bemsweep_version"] and ph.attrs["date"]
+    assert np.all(ph.regime.values == 2)
+    stamp = records(out)
+    r = cli("classify", out, "--transient", "0.9")
+    assert r.returncode == 0
+    ph2 = xr.open_dataset(out / "phase.nc")
+    assert records(out) == stamp  # nothing simulated
+    assert np.all(ph2.regime.values == 0)  # a 10% window holds no full turn: unclassified
+    r = cli("plot", out / "phase.nc", "-o", tmp_path / "p.png")
+    assert r.returncode == 0 and (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_point_identity_tracks_what_changes_a_result():
+    base = {"particle": {"shape": "prolate", "aspect_ratio": 0.7}, "flow": {"capillary_number": 0.0}}
+    a = scene_from_dict(base)
+    assert point_id(a) == point_id(a.replace(**{"particle.poisson_ratio": 0.45}))  # rigid: nu is irrelevant
+    assert point_id(a) != point_id(a.replace(**{"particle.aspect_ratio": 0.71}))
+    soft = a.replace(**{"flow.capillary_number": 0.1})
+    assert point_id(soft) != point_id(soft.replace(**{"particle.poisson_ratio": 0.45}))
+    r = subprocess.run([sys.executable, "-c", "from bemsweep.scene import scene_from_dict as s; "
+                        "from bemsweep.sweep import point_id; "
+                        f"print(point_id(s({base!r})))"], capture_output=True, text=True)
+    assert r.stdout.strip() == point_id(a)  # stable across processes
+    with pytest.raises(InputError, match="sweep"):
+        sweep_from_dict(base)
