@@ -78,6 +78,7 @@ def simulate(scene_file, out, save_shapes, quiet):
     write_dataset(ds, out)
     click.echo(f"{out}: {status}{' (' + reason + ')' if reason else ''}; regime {c.regime}"
                + (f", period {c.period:.4g}" if np.isfinite(c.period) else "")
+               + (f", height drift {c.height_drift:+.2e} gammadot a" if scene.has_wall else "")
                + (f" [{c.reason}]" if c.reason else ""))
 
 

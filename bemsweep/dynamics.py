@@ -101,7 +101,6 @@ class ParticleModel:
         self.volume0 = self.body.volume
         self.wall = scene.has_wall
         self.ca = scene.flow.capillary_number if scene.is_elastic else 0.0
-        self.deformation_velocity = scene.effects.deformation_velocity and self.ca > 0
 
     # ------------------------------------------------------------ pieces built once
     @cached_property
@@ -132,11 +131,8 @@ class ParticleModel:
     def surface(self, state):
         return self.body.moved(state.centroid + (self.body.nodes + state.displacement) @ state.rotation.T)
 
-    def rates(self, state, deformation_rate=None):
-        """U, Omega and the body-frame traction of the current shape (lab-frame U, Omega).
-
-        ``deformation_rate`` (Nn, 3, body frame) is du/dt, added to the surface velocity
-        when the deformation-velocity effect is on."""
+    def rates(self, state):
+        """U, Omega (lab frame) and the body-frame traction of the current shape."""
         R = state.rotation
         if self.rigid_unbounded:
             s = self.body_solver
@@ -154,11 +150,7 @@ class ParticleModel:
             raise StepFailure(str(exc)) from None
         solver = RigidBodySolver(mesh, wall=self.wall, elements=self.scene.mesh.elements, center=state.centroid,
                                  validate=False)
-        ambient = None
-        if deformation_rate is not None:
-            idx = slice(None) if solver.disc.order == 2 else slice(0, self.body.n_vertices)
-            ambient = solver.ambient(1.0).reshape(-1, 3) - deformation_rate[idx] @ R.T
-        m = solver.mobility(ambient=ambient)
+        m = solver.mobility()
         return Rates(m.velocity, m.angular_velocity, m.traction @ R, mesh)
 
     def displacement(self, traction_body):
@@ -268,7 +260,6 @@ def simulate(scene, progress=None, save_shapes=0):
     rec = Record.empty()
     shapes = []
     previous = None
-    prev_disp = state.displacement
     status, reason = "completed", ""
     theta_prev = None
     mat_prev = None
@@ -278,10 +269,7 @@ def simulate(scene, progress=None, save_shapes=0):
     for k in range(n_steps + 1):
         try:
             if rates is None:
-                rate_arg = None
-                if model.deformation_velocity and k > 0:
-                    rate_arg = (state.displacement - prev_disp) / ts.dt
-                rates = model.rates(state, rate_arg)
+                rates = model.rates(state)
             if not (np.all(np.isfinite(rates.velocity)) and np.all(np.isfinite(rates.angular_velocity))):
                 raise StepFailure(f"non-finite velocity at t = {state.time:.4g}")
             mesh = rates.mesh if rates.mesh is not None else model.surface(state)
@@ -314,7 +302,6 @@ def simulate(scene, progress=None, save_shapes=0):
         if k == n_steps:
             break
         try:
-            prev_disp = state.displacement
             new_state, imbalance = step(model, state, rates, ts.dt, previous)
             if not np.all(np.isfinite(new_state.displacement)):
                 raise StepFailure("non-finite displacement")

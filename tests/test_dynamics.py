@@ -102,6 +102,19 @@ def test_soft_prolates_near_the_wall_tumble_or_tremble(aspect_ratio, regime, per
     assert c.height_drift < 0  # the paper's split drifts toward the wall (physics.md section 1)
 
 
+def test_fixed_point_shape_update_contracts_and_removes_the_lag():
+    """Iterated to its fixed point, the shape of step n+1 is the one its own traction makes:
+    the Euler step's Omega dt lag of the inclination disappears."""
+    tables = dict(flow={"capillary_number": 0.05}, mesh={"level": 1}, time={"t_end": 1.0, "dt": 0.1, "scheme": "euler"})
+    lagged = run(scene(**tables))
+    fixed = run(scene(**{**tables, "time": {**tables["time"], "fixed_point_iterations": 8}}))
+    rho = fixed.contraction.values[1:]
+    assert np.all((rho > 0) & (rho < 0.2))  # reported every step; strongly contracting at Ca = 0.05
+    lag = 45.0 - lagged.inclination.values[-1]
+    assert lag == pytest.approx(np.degrees(0.5 * 0.1), rel=0.05)  # Omega dt
+    assert abs(45.0 - fixed.inclination.values[-1]) < 0.05 * lag
+
+
 def test_a_run_that_stops_is_kept_and_not_classified():
     sc = scene(particle={"shape": "prolate", "aspect_ratio": 0.5}, flow={"capillary_number": 0.1},
                time={"t_end": 2.0, "volume_tolerance": 1e-4})
