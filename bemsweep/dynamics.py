@@ -21,7 +21,7 @@ import numpy as np
 
 from bemsweep.elastic import elastic_compliance
 from bemsweep.errors import InputError, MeshError
-from bemsweep.fluid import RigidBodySolver
+from bemsweep.fluid import RigidBodySolver, shear_flow
 from bemsweep.geometry import ellipsoid_mesh, inclination_rotation, spheroid_semi_axes
 from bemsweep.geometry.metrics import taylor_deformation
 from bemsweep.operators import element_type
@@ -136,12 +136,9 @@ class ParticleModel:
         R = state.rotation
         if self.rigid_unbounded:
             s = self.body_solver
-            X = s.disc.targets
-            # ambient shear seen in the body frame: R^T u_inf(c + R X)
-            lab = state.centroid + X @ R.T
-            amb = np.zeros_like(lab)
-            amb[:, 0] = lab[:, 2]
-            m = s.mobility(ambient=amb @ R)
+            # the ambient shear seen in the body frame: R^T u_inf(c + R X)
+            ambient = shear_flow(state.centroid + s.disc.targets @ R.T, 1.0) @ R
+            m = s.mobility(ambient=ambient)
             return Rates(R @ m.velocity, R @ m.angular_velocity, m.traction, None)
         mesh = self.surface(state)
         try:  # the connectivity never changes: check only what a motion can break
@@ -282,11 +279,11 @@ def simulate(scene, progress=None, save_shapes=0):
         except StepFailure as exc:
             status, reason = "failed", f"t = {state.time:.4g}: {exc}"
             break
+        # unwrap every step, so that sparse records cannot miss a half turn
+        D, theta = taylor_deformation(mesh)
+        theta_prev = _unwrap(theta_prev, theta, 180.0)
+        mat_prev = _unwrap(mat_prev, np.degrees(np.arctan2(state.rotation[2, 0], state.rotation[0, 0])), 360.0)
         if k % ts.record_every == 0:
-            D, theta = taylor_deformation(mesh)
-            theta_prev = _unwrap(theta_prev, theta, 180.0)
-            mat = np.degrees(np.arctan2(state.rotation[2, 0], state.rotation[0, 0]))
-            mat_prev = _unwrap(mat_prev, mat, 360.0)
             for name, value in (
                 ("time", state.time), ("centroid", state.centroid), ("velocity", rates.velocity),
                 ("angular_velocity", rates.angular_velocity), ("inclination", theta_prev),
