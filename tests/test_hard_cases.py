@@ -1,0 +1,60 @@
+"""Hard cases and invariances (issue 7, in progress): exact symmetries of the discrete
+problem, checked on random placements."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bemsweep.dynamics import rotation_matrix
+from bemsweep.fluid import RigidBodySolver
+from bemsweep.geometry import Mesh, ellipsoid_mesh, place
+
+BODY = ellipsoid_mesh((1.4, 1.0, 0.7), 1)
+rotations = st.lists(st.floats(-np.pi, np.pi), min_size=3, max_size=3)
+heights = st.floats(1.8, 4.0)
+
+
+def free_motion(mesh, shear_rate=1.0):
+    m = RigidBodySolver(mesh, wall=True).mobility(shear_rate)
+    return m.velocity, m.angular_velocity
+
+
+def mirrored_y(mesh):
+    """Reflection y -> -y; the element orientation is reversed so normals stay outward."""
+    nodes = mesh.nodes * np.array([1.0, -1.0, 1.0])
+    return Mesh(nodes, mesh.elements[:, [0, 2, 1, 5, 4, 3]], mesh.n_vertices, mesh.curved)
+
+
+@settings(max_examples=4, deadline=None)
+@given(rotations, heights)
+def test_mirror_in_y_mirrors_the_motion(rotvec, h):
+    mesh = place(BODY, rotation_matrix(rotvec), h)
+    U, W = free_motion(mesh)
+    Um, Wm = free_motion(mirrored_y(mesh))
+    # U is a polar vector, Omega an axial one.  The mirrored elements list their nodes in
+    # another order, so the quadrature points differ: equal to quadrature accuracy
+    np.testing.assert_allclose(Um, U * [1, -1, 1], atol=1e-8)
+    np.testing.assert_allclose(Wm, W * [-1, 1, -1], atol=1e-8)
+
+
+@settings(max_examples=4, deadline=None)
+@given(rotations, heights, st.floats(-5, 5), st.floats(-5, 5))
+def test_translation_along_the_wall_changes_nothing(rotvec, h, dx, dy):
+    mesh = place(BODY, rotation_matrix(rotvec), h)
+    U, W = free_motion(mesh)
+    U2, W2 = free_motion(mesh.transformed(translation=[dx, dy, 0.0]))
+    np.testing.assert_allclose(U2, U, atol=1e-9)
+    np.testing.assert_allclose(W2, W, atol=1e-9)
+
+
+@settings(max_examples=4, deadline=None)
+@given(rotations, heights, st.floats(-3, 3).filter(lambda a: abs(a) > 1e-3))
+def test_mobility_is_linear_in_the_shear_rate_and_reversible(rotvec, h, rate):
+    solver = RigidBodySolver(place(BODY, rotation_matrix(rotvec), h), wall=True)
+    one = solver.mobility(1.0)
+    scaled = solver.mobility(rate)
+    back = solver.mobility(-1.0)  # Stokes flow runs backwards when the shear does
+    for a, b in ((scaled.velocity, rate * one.velocity), (scaled.angular_velocity, rate * one.angular_velocity),
+                 (back.velocity, -one.velocity), (back.angular_velocity, -one.angular_velocity),
+                 (scaled.traction, rate * one.traction)):
+        np.testing.assert_allclose(a, b, atol=1e-10 * max(1.0, abs(rate)))
