@@ -181,8 +181,8 @@ def main(argv=None):
     except InputError as exc:
         click.echo(f"bemsweep: error: {exc}", err=True)
         sys.exit(2)
-    except click.exceptions.Abort:
-        click.echo("bemsweep: aborted", err=True)
+    except (click.exceptions.Abort, KeyboardInterrupt):
+        click.echo("bemsweep: interrupted; every finished point is saved, rerun the command to resume", err=True)
         sys.exit(130)
     except click.ClickException as exc:
         exc.show()

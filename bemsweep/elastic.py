@@ -25,7 +25,6 @@ import numpy as np
 import scipy.linalg as sla
 
 from bemsweep.errors import InputError
-from bemsweep.fluid import cross_matrix
 from bemsweep.operators import Discretisation
 from bemsweep.quadrature import QuadratureOptions
 
@@ -87,15 +86,7 @@ class ElasticCompliance:
     def _rigid(self):
         """Constraint rows C (6, 3n): C u = (int u dS, int r x u dS); the rigid modes'
         tractions for the balance projection are the same weighted functionals."""
-        d = self.disc
-        n = d.ndof
-        W = d.weights
-        M = d.first_moments - W[:, None] * self.center
-        C = np.zeros((6, 3 * n))
-        for k in range(3):
-            C[k, k::3] = W
-        C[3:] = np.concatenate(cross_matrix(M), axis=1)
-        return C
+        return self.disc.rigid_functionals(self.center)[0]
 
     def assemble(self):
         """(H, G): H u = G t at the nodes (G = 1).

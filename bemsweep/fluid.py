@@ -88,16 +88,8 @@ class RigidBodySolver:
     def _functionals(self):
         """Rows F (3, 3n), T (3, 3n), Q (1, 3n) with F f = int f, T f = int r x f,
         Q f = int f . n, r = x - center."""
-        d = self.disc
-        n = d.ndof
-        W = d.weights
-        M = d.first_moments - W[:, None] * self.center
-        F = np.zeros((3, 3 * n))
-        for k in range(3):
-            F[k, k::3] = W
-        T = np.concatenate(cross_matrix(M), axis=1)  # (3, 3n): sum_a [M_a]_x f_a
-        Q = d.normal_weights.reshape(1, -1)
-        return F, T, Q, M
+        C, M = self.disc.rigid_functionals(self.center)
+        return C[:3], C[3:], self.disc.normal_weights.reshape(1, -1), M
 
     @cached_property
     def _rigid_columns(self):

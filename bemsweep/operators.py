@@ -365,6 +365,20 @@ class Discretisation:
         _, nrm, _ = self.mesh.rule(8)
         return self._project(nrm)
 
+    def rigid_functionals(self, center):
+        """Rows (6, 3 ndof) with rows @ f = (int f dS, int (x - center) x f dS) for a nodal
+        density f, and the first moments M_a = int phi_a (x - center) dS (ndof, 3)."""
+        W = self.weights
+        M = self.first_moments - W[:, None] * np.asarray(center, float)
+        C = np.zeros((6, 3 * self.ndof))
+        for k in range(3):
+            C[k, k::3] = W
+        # int r x f = sum_a M_a x f_a = sum_a [M_a]_x f_a
+        C[3, 1::3], C[3, 2::3] = -M[:, 2], M[:, 1]
+        C[4, 0::3], C[4, 2::3] = M[:, 2], -M[:, 0]
+        C[5, 0::3], C[5, 1::3] = -M[:, 1], M[:, 0]
+        return C, M
+
     def assemble(self, operator, wall=False, targets=None, count=False, params=(0.0,)):
         """Matrix of the operator named in :data:`OPERATORS`, at the collocation points
         or at other ``targets`` (n, 3).  ``wall`` adds the image part; without it the

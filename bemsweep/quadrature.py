@@ -117,8 +117,8 @@ class QuadratureOptions:
 
 
 @nb.njit(**_JIT)
-def six_node_shape(xi, eta, N, dNxi, dNeta):
-    """Quadratic shape functions of the six-node triangle and their derivatives."""
+def quadratic_shape(xi, eta, N):
+    """The six quadratic shape functions, node order [v0, v1, v2, m01, m12, m20]."""
     L0 = 1.0 - xi - eta
     N[0] = L0 * (2.0 * L0 - 1.0)
     N[1] = xi * (2.0 * xi - 1.0)
@@ -126,6 +126,13 @@ def six_node_shape(xi, eta, N, dNxi, dNeta):
     N[3] = 4.0 * L0 * xi
     N[4] = 4.0 * xi * eta
     N[5] = 4.0 * eta * L0
+
+
+@nb.njit(**_JIT)
+def six_node_shape(xi, eta, N, dNxi, dNeta):
+    """Quadratic shape functions of the six-node triangle and their derivatives."""
+    L0 = 1.0 - xi - eta
+    quadratic_shape(xi, eta, N)
     dNxi[0] = 1.0 - 4.0 * L0
     dNxi[1] = 4.0 * xi - 1.0
     dNxi[2] = 0.0
@@ -182,13 +189,7 @@ def density_basis(order, xi, eta, phi):
         phi[1] = xi
         phi[2] = eta
     else:
-        L0 = 1.0 - xi - eta
-        phi[0] = L0 * (2.0 * L0 - 1.0)
-        phi[1] = xi * (2.0 * xi - 1.0)
-        phi[2] = eta * (2.0 * eta - 1.0)
-        phi[3] = 4.0 * L0 * xi
-        phi[4] = 4.0 * xi * eta
-        phi[5] = 4.0 * eta * L0
+        quadratic_shape(xi, eta, phi)
 
 
 @nb.njit(parallel=True, **_JIT)

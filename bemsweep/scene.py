@@ -231,13 +231,17 @@ def scene_from_dict(data, source="scene"):
     return Scene(**tables).check()
 
 
-def load_scene(path):
-    """Read a scene TOML file."""
+def read_toml(path):
+    """A TOML file as a dict; a missing or malformed file is an InputError."""
     p = Path(path)
     try:
-        data = tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_text())
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
-    return scene_from_dict(data, str(path))
+
+
+def load_scene(path):
+    """Read a scene TOML file."""
+    return scene_from_dict(read_toml(path), str(path))

@@ -9,14 +9,12 @@ import dataclasses
 import hashlib
 import itertools
 import json
-import tomllib
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from bemsweep.errors import InputError
-from bemsweep.scene import _TABLES, scene_from_dict
+from bemsweep.scene import _TABLES, read_toml, scene_from_dict
 
 #: bump when a change to the numerics changes results: it is part of every point's identity
 MODEL_REVISION = 1
@@ -124,11 +122,4 @@ def sweep_from_dict(data, source="config"):
 
 
 def load_sweep(path):
-    p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
-    return sweep_from_dict(data, str(path))
+    return sweep_from_dict(read_toml(path), str(path))
