@@ -143,13 +143,31 @@ def _write_phase(folder, **classifier_options):
 @click.option("--retry-failed", is_flag=True, help="run failed points again")
 @click.option("--update", is_flag=True, help="allow a changed config in an existing folder (records stay)")
 @click.option("--quiet", "-q", is_flag=True, help="no progress bar")
-def run(config_file, out, jobs, scheduler, retry_failed, update, quiet):
+@click.option("--dry-run", is_flag=True, help="estimate time and memory from a short calibration; run nothing")
+def run(config_file, out, jobs, scheduler, retry_failed, update, quiet, dry_run):
     """Run the sweep in CONFIG_FILE into OUT: one record per point, then OUT/phase.nc."""
-    from bemsweep.sweep import load_sweep, run_sweep
+    import os
+
+    from bemsweep.sweep import SweepStore, load_sweep, run_sweep
 
     if jobs is not None and jobs < 1:
         raise InputError(f"--jobs = {jobs}: must be >= 1")
     config = load_sweep(config_file)
+    if dry_run:
+        from bemsweep.sweep.cost import estimate
+        from bemsweep.sweep.runner import pending_points
+
+        jobs = jobs or os.cpu_count() or 1
+        todo = pending_points(config, SweepStore(out), retry_failed)
+        est = estimate(config, todo, jobs)
+        click.echo(f"grid points: {est.points}, distinct: {len({p for p, _ in todo}) if todo else 0} to run "
+                   f"(the rest done or identical)")
+        for (level, elements, eorder, wall, elastic), sec in est.seconds_per_point.items():
+            click.echo(f"  level {level} {elements}{', wall' if wall else ''}"
+                       f"{f', elastic order {eorder}' if elastic else ', rigid'}: {sec:.1f} s per point")
+        click.echo(f"estimated: {est.total_seconds / 60:.1f} min serial, {est.wall_seconds / 60:.1f} min on {jobs} jobs; "
+                   f"memory per worker about {est.memory_bytes / 2**20:.0f} MiB")
+        return
     store, counts = run_sweep(config, out, jobs=jobs, scheduler=scheduler, retry_failed=retry_failed,
                               update=update, progress=not quiet)
     ds = _write_phase(store.root)
@@ -172,6 +190,33 @@ def plot(phase_file, output):
 
     plot_phase(read_dataset(phase_file), output)
     click.echo(output)
+
+
+@cli.command()
+@click.option("--out", "-o", type=click.Path(file_okay=False), required=True, help="folder for accuracy.nc/.png")
+@click.option("--quick", is_flag=True, help="a small grid (about a minute)")
+def accuracy(out, quick):
+    """Reference problems over a grid of settings: error against the answer and wall time."""
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from bemsweep.accuracy import plot_accuracy, run_accuracy, table
+    from bemsweep.trajectory import write_dataset
+
+    bar = tqdm(unit="setting", leave=False)
+
+    def progress(k, n):
+        bar.total = n
+        bar.update(k - bar.n)
+
+    ds = run_accuracy(quick=quick, progress=progress)
+    bar.close()
+    out = Path(out)
+    write_dataset(ds, out / "accuracy.nc")
+    plot_accuracy(ds, out / "accuracy.png")
+    click.echo(table(ds))
+    click.echo(f"{out / 'accuracy.nc'}  {out / 'accuracy.png'}")
 
 
 def main(argv=None):

@@ -1,0 +1,76 @@
+"""The cost model behind ``bemsweep run --dry-run``: calibrate, then extrapolate.
+
+Points fall into cost classes (mesh, elements, wall or not, elastic or not, rigid and
+unbounded); one short run of each class on this machine gives its time per step, and a
+point costs its number of steps times that, plus the one-off build.  Memory per worker is
+the dense matrices a point holds at once.
+"""
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from bemsweep.dynamics import reference_body, simulate
+from bemsweep.operators import element_type
+
+
+@dataclass(frozen=True)
+class Estimate:
+    points: int
+    pending: int
+    seconds_per_point: dict  # cost class -> seconds
+    total_seconds: float  # serial
+    wall_seconds: float  # with the jobs
+    memory_bytes: float  # per worker, the largest class
+
+
+def cost_class(scene):
+    return (scene.mesh.level, scene.mesh.elements, scene.mesh.elastic_order if scene.is_elastic else 0,
+            scene.has_wall, scene.is_elastic)
+
+
+def memory_per_point(scene):
+    body = reference_body(scene)
+    _, order = element_type(scene.mesh.elements)
+    nf = {0: body.n_elements, 1: body.n_vertices, 2: len(body.nodes)}[order]
+    fluid = 3 * (3 * nf + 7) ** 2 * 8  # operator, bordered copy, LU
+    elastic = 0
+    if scene.is_elastic:
+        ne = body.n_vertices if scene.mesh.elastic_order == 1 else len(body.nodes)
+        elastic = 3 * (3 * ne + 6) ** 2 * 8  # while building: H, G and the bordered LU
+    return fluid + elastic
+
+
+def calibrate(scene, steps=4):
+    """(seconds per step, one-off seconds) of a scene on this machine, after compilation:
+    a one-step run holds every one-off build, a (1 + steps)-step run adds the steps."""
+    dt = scene.time.dt
+
+    def timed(n):
+        t = time.perf_counter()
+        simulate(scene.replace(**{"time.t_end": n * dt}))
+        return time.perf_counter() - t
+
+    timed(1)  # compile / load the caches
+    one = timed(1)
+    per_step = max(timed(1 + steps) - one, 0.0) / steps
+    return per_step, max(one - per_step, 0.0)
+
+
+def estimate(config, pending, jobs):
+    """Estimate the sweep from one calibration per cost class."""
+    classes = {}
+    for _, scene in pending:
+        classes.setdefault(cost_class(scene), scene)
+    rates = {k: calibrate(s) for k, s in classes.items()}
+    per_point, total = {}, 0.0
+    for _, scene in pending:
+        per_step, setup = rates[cost_class(scene)]
+        sec = setup + per_step * round(scene.time.t_end / scene.time.dt)
+        per_point[cost_class(scene)] = sec
+        total += sec
+    memory = max((memory_per_point(s) for s in classes.values()), default=0.0)
+    n_points = len({p for p, _ in pending}) if pending else 0
+    return Estimate(int(np.prod(config.shape)), n_points, per_point, total, total / max(1, min(jobs, max(n_points, 1))),
+                    memory)

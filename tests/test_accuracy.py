@@ -1,0 +1,44 @@
+"""`bemsweep accuracy --quick`: the table is complete and errors fall at the expected rates."""
+
+import numpy as np
+import pytest
+
+from bemsweep.accuracy import run_accuracy, settings_grid, table
+
+
+@pytest.fixture(scope="module")
+def study():
+    return run_accuracy(quick=True)
+
+
+def pick(ds, **sel):
+    mask = np.ones(ds.sizes["case"], dtype=bool)
+    for k, v in sel.items():
+        mask &= ds[k].values == v
+    assert mask.sum() == 1, sel
+    return float(ds.error.values[mask][0])
+
+
+def test_the_table_is_complete(study):
+    assert study.sizes["case"] == len(settings_grid(quick=True))
+    assert np.all(np.isfinite(study.error.values)) and np.all(study.error.values > 0)
+    assert np.all(study.wall_time.values > 0)
+    assert study.pareto.values.any()
+    assert len(table(study).splitlines()) == study.sizes["case"] + 1
+    for p in ("wall_sphere", "goldman_cox_brenner", "jeffery_angle", "elastic_sphere"):
+        assert p in study.problem.values
+
+
+def test_mesh_refinement_buys_at_least_second_order(study):
+    for p in ("wall_sphere", "goldman_cox_brenner"):
+        coarse, fine = pick(study, problem=p, level=1), pick(study, problem=p, level=2)
+        assert np.log2(coarse / fine) >= 1.8, p
+    assert pick(study, problem="wall_sphere", level=2) < 1e-3  # 0.1% at 320 elements
+
+
+def test_time_steps_buy_the_schemes_order(study):
+    e = {(s, dt): pick(study, problem="jeffery_angle", level=2, scheme=s, dt=dt) for s in ("euler", "rk2") for dt in (0.2, 0.1)}
+    assert np.log2(e["euler", 0.2] / e["euler", 0.1]) == pytest.approx(1.0, abs=0.2)
+    assert np.log2(e["rk2", 0.2] / e["rk2", 0.1]) >= 1.6
+    elastic = [pick(study, problem="elastic_sphere", level=2, dt=dt) for dt in (0.1, 0.05)]
+    assert np.log2(elastic[0] / elastic[1]) >= 1.6  # ab2 with the extrapolated traction
