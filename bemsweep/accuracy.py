@@ -35,7 +35,7 @@ class Setting:
     level: int
     dt: float = np.nan
     scheme: str = ""
-    near_ratio: float = 3.0
+    near_ratio: float = 2.0
 
 
 def _timed(fun):
@@ -51,7 +51,7 @@ def _sphere_solver(level, near_ratio):
 
 def wall_sphere_limit(levels):
     """Richardson limit of (U_x, Omega_y) from three levels, with their observed order."""
-    a, b, c = (_free_motion(_sphere_solver(L, 3.0)) for L in levels)
+    a, b, c = (_free_motion(_sphere_solver(L, 2.0)) for L in levels)
     p = np.log2(np.linalg.norm(a - b) / np.linalg.norm(b - c))
     return c + (c - b) / (2**p - 1)
 
@@ -96,7 +96,7 @@ def evaluate(setting, limit=None):
 def settings_grid(quick=False):
     levels = (1, 2) if quick else (1, 2, 3)
     grid = [Setting(p, L, near_ratio=nr) for p in ("wall_sphere", "goldman_cox_brenner")
-            for L in levels + (() if quick else (4,)) for nr in ((3.0,) if quick else (1.5, 3.0))]
+            for L in levels + (() if quick else (4,)) for nr in ((2.0,) if quick else (1.5, 3.0))]
     dts = (0.2, 0.1) if quick else (0.2, 0.1, 0.05)
     grid += [Setting("jeffery_angle", L, dt, scheme) for L in levels[:2] for dt in dts
              for scheme in ("euler", "rk2")]
@@ -106,8 +106,8 @@ def settings_grid(quick=False):
 
 def _warm_up():
     """Compile (or load from cache) every kernel the problems use, outside the timings."""
-    _free_motion(_sphere_solver(0, 3.0))
-    _sphere_solver(0, 3.0).resistance(shear_rate=1.0)
+    _free_motion(_sphere_solver(0, 2.0))
+    _sphere_solver(0, 2.0).resistance(shear_rate=1.0)
     _trajectory({"particle": {"shape": "prolate", "aspect_ratio": 0.5}, "flow": {"capillary_number": 0.0},
                  "mesh": {"level": 0}, "time": {"t_end": 0.2, "dt": 0.1}})
     _trajectory({"flow": {"capillary_number": 0.05}, "mesh": {"level": 0}, "time": {"t_end": 0.2, "dt": 0.1}})

@@ -49,13 +49,15 @@ PRESSURE = 6  # row 0: P_j(x, y), the pressure of a point force (off-surface tar
 PRESSURE_IMAGE = 7
 KELVIN_TRACTION = 5  # T_ij(x, y; n(y)), strongly singular: its diagonal comes from rigid modes
 NO_KERNEL = -1
-#: operator name -> (kernel id, its wall image id)
+#: operator name -> (kernel id, its wall image id, near-field factor).  A 1/r^2 kernel
+#: needs its near field resolved further out than a 1/r one for the same accuracy: its
+#: threshold is the quadrature's near_ratio times the factor.
 OPERATORS = {
-    "single_layer": (SINGLE_LAYER, SINGLE_LAYER_IMAGE),
-    "stress_flux": (STRESS_FLUX, STRESS_FLUX_IMAGE),
-    "coulomb": (COULOMB, NO_KERNEL),
-    "single_layer_pressure": (PRESSURE, PRESSURE_IMAGE),
-    "kelvin_traction": (KELVIN_TRACTION, NO_KERNEL),
+    "single_layer": (SINGLE_LAYER, SINGLE_LAYER_IMAGE, 1.0),
+    "stress_flux": (STRESS_FLUX, STRESS_FLUX_IMAGE, 1.5),
+    "coulomb": (COULOMB, NO_KERNEL, 1.0),
+    "kelvin_traction": (KELVIN_TRACTION, NO_KERNEL, 1.5),
+    "single_layer_pressure": (PRESSURE, PRESSURE_IMAGE, 1.5),
 }
 
 #: operator assemblies so far in this process, by name (a wall adds "+image"): lets a
@@ -392,8 +394,8 @@ class Discretisation:
             sing = (np.zeros(len(targets) + 1, dtype=np.int64),) + self._singular[1:]
         geom = (m.element_nodes, self.dofs, np.ascontiguousarray(m.centroids), m.sizes)
         far = self.far_rule + (self.base_pts, self.base_w)
-        opts = (self.order, self.ndof, float(q.near_ratio), int(q.max_depth))
-        kid, image = OPERATORS[operator]
+        kid, image, factor = OPERATORS[operator]
+        opts = (self.order, self.ndof, float(q.near_ratio * factor), int(q.max_depth))
         ASSEMBLY_COUNTS[operator + ("+image" if wall else "")] += 1
         targets = np.ascontiguousarray(targets, dtype=float)
         params = np.asarray(params, dtype=float)

@@ -95,7 +95,7 @@ class QuadratureOptions:
     """Accuracy knobs of the boundary integrals (all dimensionless)."""
 
     far_degree: int = 5  # polynomial degree of the far-field rule
-    near_ratio: float = 3.0  # subdivide while distance < near_ratio * size
+    near_ratio: float = 2.0  # subdivide while distance < near_ratio * size (1.5 is as accurate: bemsweep accuracy)
     singular_order: int = 8  # Gauss points per direction in the polar singular rule
     max_depth: int = 8  # subdivision levels at most (4**8 leaves)
 
