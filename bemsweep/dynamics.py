@@ -14,7 +14,7 @@ Only the effects a scene asks for are built: no wall, no image kernels; no elast
 operator once, in the body frame, and each step is one LU solve.
 """
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from functools import cached_property
 
 import numpy as np
@@ -236,7 +236,7 @@ class Record:
 
     @classmethod
     def empty(cls):
-        return cls(*[[] for _ in range(11)])
+        return cls(*[[] for _ in fields(cls)])
 
 
 def _unwrap(previous, angle, period):

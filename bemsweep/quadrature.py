@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from bemsweep.errors import InputError
+
 _JIT = dict(cache=True, nogil=True, fastmath=True, error_model="numpy")
 
 
@@ -108,8 +110,6 @@ class QuadratureOptions:
         }
         for key, (ok, allowed) in checks.items():
             if not ok:
-                from bemsweep.errors import InputError
-
                 raise InputError(f"quadrature.{key} = {getattr(self, key)!r}: must be {allowed}")
 
 

@@ -34,7 +34,7 @@ VARIABLES = {
 }
 
 
-def _toml_dumps(data):
+def toml_dumps(data):
     """Minimal TOML writer for the scene's nested tables of scalars and lists."""
 
     def value(v):
@@ -63,7 +63,7 @@ def provenance(scene_dict, **extra):
         "Conventions": "CF-1.10",
         "source": f"bemsweep {__version__}",
         "bemsweep_version": __version__,
-        "scene": _toml_dumps(scene_dict),
+        "scene": toml_dumps(scene_dict),
         "capillary_number": float(scene_dict.get("flow", {}).get("capillary_number", 0.0)),
         "ca_definition": CA_DEFINITION,
         "units_note": "lengths in a (equal-volume sphere radius), times in 1/gammadot, stresses in mu*gammadot",

@@ -104,7 +104,7 @@ def test_simulate_refuses_bad_scenes_with_exit_2_and_writes_nothing(tmp_path, ed
 
 
 def test_stored_scene_is_valid_toml(tmp_path):
-    from bemsweep.trajectory import _toml_dumps
+    from bemsweep.trajectory import toml_dumps
 
     scene = scene_from_dict(tomllib.loads(GOOD))
-    assert scene_from_dict(tomllib.loads(_toml_dumps(scene.to_dict()))) == scene
+    assert scene_from_dict(tomllib.loads(toml_dumps(scene.to_dict()))) == scene

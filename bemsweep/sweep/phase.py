@@ -7,7 +7,7 @@ import xarray as xr
 
 from bemsweep.classify import REGIMES, classify_regime
 from bemsweep.sweep.config import point_id
-from bemsweep.trajectory import _toml_dumps, provenance
+from bemsweep.trajectory import toml_dumps, provenance
 
 STATUS = ("missing", "completed", "failed")
 AXIS_UNITS = {"capillary_number": "1", "aspect_ratio": "1", "height": "a", "poisson_ratio": "1",
@@ -62,8 +62,7 @@ def build_phase(config, store, **classifier_options):
     transition = transition_aspect_ratio(ds)
     if transition is not None:
         ds["transition_aspect_ratio"] = transition
-    scene_like = config.base
-    ds.attrs.update(provenance(scene_like, config=_toml_dumps(config.to_dict()),
+    ds.attrs.update(provenance(config.base, config=toml_dumps(config.to_dict()),
                                date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                                classifier_options=repr(classifier_options)))
     ds.attrs.pop("scene", None)

@@ -13,7 +13,7 @@ import tempfile
 from pathlib import Path
 
 from bemsweep.errors import InputError
-from bemsweep.trajectory import _toml_dumps, read_dataset, write_dataset
+from bemsweep.trajectory import toml_dumps, read_dataset, write_dataset
 
 
 class SweepStore:
@@ -28,7 +28,7 @@ class SweepStore:
     def claim(self, config, update=False):
         """Make DIR for ``config``; an existing DIR of another config is refused unless
         ``update`` (its records stay; the config file is replaced)."""
-        text = _toml_dumps(config.to_dict())
+        text = toml_dumps(config.to_dict())
         if self.config_file.exists():
             if self.config_file.read_text() != text and not update:
                 raise InputError(
