@@ -3,9 +3,11 @@
 import os
 from importlib.metadata import PackageNotFoundError, version
 
-# numba's OpenMP threads otherwise spin after each parallel assembly and starve the BLAS
-# threads of the LU that follows: twice the time of a coupled step on 2 cores
+# Assembly (numba threads) and LU (OpenBLAS threads) alternate every step; each pool spins
+# after its work by default and starves the other: 4x the time of a coupled step on 2
+# cores.  Let both sleep at once (read when the libraries load, so set before numpy).
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", "4")
 
 try:
     __version__ = version("bemsweep")
