@@ -80,6 +80,8 @@ def simulate(scene_file, out, save_shapes, quiet):
                + (f", period {c.period:.4g}" if np.isfinite(c.period) else "")
                + (f", height drift {c.height_drift:+.2e} gammadot a" if scene.has_wall else "")
                + (f" [{c.reason}]" if c.reason else ""))
+    if "warning" in ds.attrs:
+        click.echo(f"warning: {ds.attrs['warning']}", err=True)
 
 
 def _classification_attrs(c):

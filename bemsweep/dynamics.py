@@ -23,7 +23,7 @@ from bemsweep.elastic import elastic_compliance
 from bemsweep.errors import InputError, MeshError
 from bemsweep.fluid import RigidBodySolver, shear_flow
 from bemsweep.geometry import ellipsoid_mesh, inclination_rotation, spheroid_semi_axes
-from bemsweep.geometry.metrics import taylor_deformation
+from bemsweep.geometry.metrics import max_edge_strain, taylor_deformation
 from bemsweep.operators import element_type
 
 SCHEMES = {}
@@ -233,6 +233,7 @@ class Record:
     gap: list
     contraction: list
     traction_imbalance: list
+    max_strain: list
 
     @classmethod
     def empty(cls):
@@ -290,6 +291,7 @@ def simulate(scene, progress=None, save_shapes=0):
                 ("taylor_deformation", D), ("volume", volume), ("material_angle", mat_prev),
                 ("gap", mesh.min_height if model.wall else np.nan), ("contraction", contraction),
                 ("traction_imbalance", imbalance),
+                ("max_strain", max_edge_strain(model.body, state.displacement) if model.ca else 0.0),
             ):
                 getattr(rec, name).append(np.array(value, dtype=float))
             if save_shapes and (k // ts.record_every) % save_shapes == 0:

@@ -48,6 +48,7 @@ class Particle:
     semi_axes: tuple = (1.0, 1.0, 1.0)
     poisson_ratio: float = 0.3
     orientation: float | tuple = 0.0  # inclination (deg) in the shear plane, or a 3-D rotation vector (deg)
+    strain_limit: float = 0.1  # beyond this edge strain the run carries a small-strain warning
 
     def check(self):
         _choice("particle.shape", self.shape, SHAPES)
@@ -57,6 +58,7 @@ class Particle:
         for s in self.semi_axes:
             _number("particle.semi_axes", s, 0.0, lo_open=True)
         _number("particle.poisson_ratio", self.poisson_ratio, 0.0, 0.5, hi_open=True)
+        _number("particle.strain_limit", self.strain_limit, 0.0, 1.0, lo_open=True)
         if isinstance(self.orientation, tuple):
             if len(self.orientation) != 3:
                 raise InputError("particle.orientation: must be a number (deg) or a 3-vector rotation (deg)")
@@ -175,6 +177,7 @@ class Scene:
             p.pop("aspect_ratio")
         else:
             p.pop("semi_axes")
+        p.pop("strain_limit")  # only decides a warning
         if not self.is_elastic:
             p.pop("poisson_ratio")
             d["mesh"].pop("elastic_order")

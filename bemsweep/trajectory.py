@@ -31,6 +31,7 @@ VARIABLES = {
     "gap": (("time",), "a", "lowest surface point above the wall z = 0 (NaN without a wall)"),
     "contraction": (("time",), "1", "contraction factor of the per-step shape fixed point (NaN: lagged update)"),
     "traction_imbalance": (("time",), "1", "relative net force/torque removed from the traction before the elastic solve"),
+    "max_strain": (("time",), "1", "largest relative length change of an element edge (elastic displacement)"),
 }
 
 
@@ -92,6 +93,13 @@ def make_trajectory(record, scene, status, reason="", shapes=()):
         data["nodes"] = (("shape_time", "node", "component"), np.stack(nodes),
                          {"units": "a", "long_name": "lab-frame positions of the mesh nodes"})
     attrs = provenance(scene.to_dict(), status=status, reason=reason)
+    strain = data["max_strain"][1]
+    limit = scene.particle.strain_limit
+    attrs["max_strain"] = float(strain.max()) if strain.size else 0.0
+    if strain.size and strain.max() > limit:
+        first = t[np.argmax(strain > limit)]
+        attrs["warning"] = (f"max strain {strain.max():.3g} exceeds particle.strain_limit = {limit:g} "
+                            f"(first at t = {first:.4g}): beyond the small-strain range of the linear model")
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 

@@ -58,3 +58,22 @@ def test_mobility_is_linear_in_the_shear_rate_and_reversible(rotvec, h, rate):
                  (back.velocity, -one.velocity), (back.angular_velocity, -one.angular_velocity),
                  (scaled.traction, rate * one.traction)):
         np.testing.assert_allclose(a, b, atol=1e-10 * max(1.0, abs(rate)))
+
+
+def test_soft_particles_report_their_strain_and_warn_beyond_the_limit():
+    from bemsweep.dynamics import simulate
+    from bemsweep.scene import scene_from_dict
+    from bemsweep.trajectory import make_trajectory
+
+    def run(ca, limit):
+        sc = scene_from_dict({"particle": {"strain_limit": limit}, "flow": {"capillary_number": ca},
+                              "mesh": {"level": 1}, "time": {"t_end": 1.0, "dt": 0.1}})
+        rec, status, reason, _ = simulate(sc)
+        return make_trajectory(rec, sc, status, reason)
+
+    soft, stiff = run(0.2, 0.1), run(0.02, 0.1)
+    # the sphere's principal strains are +-(5/4) Ca; an edge sees at most that much
+    assert 0.5 * 1.25 * 0.2 < soft.attrs["max_strain"] <= 1.1 * 1.25 * 0.2
+    assert soft.attrs["max_strain"] / stiff.attrs["max_strain"] > 8  # linear in Ca
+    assert "particle.strain_limit" in soft.attrs["warning"] and "warning" not in stiff.attrs
+    assert soft.max_strain.values[0] == 0.0

@@ -44,3 +44,16 @@ def taylor_deformation(mesh):
     """D = (L - B) / (L + B) in the shear plane, and the inclination (degrees)."""
     L, B, theta = shear_plane_axes(mesh)
     return (L - B) / (L + B), theta
+
+
+def max_edge_strain(reference, displacement):
+    """Largest relative length change of an element edge between ``reference`` and
+    ``reference`` displaced by ``displacement`` (Nn, 3): a local measure of the strain
+    that a rigid motion leaves at zero."""
+    tri = reference.triangles
+    x0 = reference.nodes[tri]
+    x1 = x0 + np.asarray(displacement)[tri]
+    pairs = ((1, 0), (2, 1), (0, 2))
+    l0 = np.stack([np.linalg.norm(x0[:, a] - x0[:, b], axis=1) for a, b in pairs])
+    l1 = np.stack([np.linalg.norm(x1[:, a] - x1[:, b], axis=1) for a, b in pairs])
+    return float(np.abs(l1 / l0 - 1.0).max())

@@ -29,6 +29,7 @@ def build_phase(config, store, **classifier_options):
     status = np.zeros(shape, dtype=np.int8)
     fields = {k: np.full(shape, np.nan) for k in FIELDS}
     reasons = np.full(shape, "", dtype=object)
+    strain = np.full(shape, np.nan)
     for idx, scene in config.points():
         pid = point_id(scene)
         if store.status(pid) is None:
@@ -41,6 +42,7 @@ def build_phase(config, store, **classifier_options):
         for k in FIELDS:
             fields[k][idx] = getattr(c, k)
         reasons[idx] = c.reason
+        strain[idx] = ds.attrs.get("max_strain", np.nan)
     dims = [a.name for a in config.axes]
     coords = {}
     for a in config.axes:
@@ -58,6 +60,7 @@ def build_phase(config, store, **classifier_options):
     }
     for k, (units, long_name) in FIELDS.items():
         data[k] = (dims, fields[k], {"units": units, "long_name": long_name})
+    data["max_strain"] = (dims, strain, {"units": "1", "long_name": "largest element-edge strain of the run"})
     ds = xr.Dataset(data, coords=coords)
     transition = transition_aspect_ratio(ds)
     if transition is not None:
