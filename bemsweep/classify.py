@@ -100,8 +100,10 @@ def classify_by_inclination(ds, options):
     rate = np.diff(theta)
     if abs(turn) >= 180.0:
         s = np.sign(turn) * theta  # increasing while it tumbles
-        if np.any(np.diff(s) < -1e-9):
-            return _unclassified("inclination turned through 180 degrees but not monotonically", theta, D)
+        backwards = np.max(np.maximum.accumulate(s) - s)
+        if backwards > options.steady_tolerance:
+            return _unclassified(f"inclination turned through 180 degrees but went {backwards:.2g} degrees "
+                                 "back on the way: not a monotonic tumble", theta, D)
         # the times of successive half turns give the period and its regularity
         marks = np.interp(s[0] + 180.0 * np.arange(int((s[-1] - s[0]) // 180.0) + 1), s, t)
         period = float(np.mean(np.diff(marks)))

@@ -60,3 +60,9 @@ def test_unknown_method_and_bad_options_are_input_errors():
         classify_regime(synthetic(theta, D, T), "magic")
     with pytest.raises(InputError, match="classify.transient"):
         classify_regime(synthetic(theta, D, T), transient=1.5)
+
+
+def test_a_turn_with_reversals_is_not_called_tumbling():
+    theta = -(180 / 7.5) * T + 40 * np.sin(2 * np.pi * T / 7.5)  # goes back ~10 degrees each turn
+    c = classify_regime(synthetic(theta, 0.3 + 0 * T, T))
+    assert c.regime == "unclassified" and "monotonic" in c.reason

@@ -12,6 +12,8 @@ import os
 import tempfile
 from pathlib import Path
 
+import xarray as xr
+
 from bemsweep.errors import InputError
 from bemsweep.trajectory import toml_dumps, read_dataset, write_dataset
 
@@ -49,7 +51,8 @@ class SweepStore:
         if not p.exists():
             return None
         try:
-            return read_dataset(p).attrs.get("status", "failed")
+            with xr.open_dataset(p, engine="netcdf4") as ds:  # attributes only, no data
+                return ds.attrs.get("status", "failed")
         except (OSError, ValueError):
             return None  # unreadable: run it again
 
