@@ -105,7 +105,8 @@ def classify_by_inclination(ds, options):
             return _unclassified(f"inclination turned through 180 degrees but went {backwards:.2g} degrees "
                                  "back on the way: not a monotonic tumble", theta, D)
         # the times of successive half turns give the period and its regularity
-        marks = np.interp(s[0] + 180.0 * np.arange(int((s[-1] - s[0]) // 180.0) + 1), s, t)
+        levels = s[0] + 180.0 * np.arange(int((s[-1] - s[0]) // 180.0) + 1)
+        marks = np.interp(levels, np.maximum.accumulate(s), t)  # interp needs increasing x
         period = float(np.mean(np.diff(marks)))
         return Classification("tumbling", period, np.nan, 90.0, d_mean, d_amp, abs(turn) / 180.0,
                               _regularity(np.diff(marks)))

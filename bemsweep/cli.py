@@ -164,9 +164,9 @@ def run(config_file, out, jobs, scheduler, retry_failed, update, quiet, dry_run)
         est = estimate(config, todo, jobs)
         click.echo(f"grid points: {est.points}, distinct: {len({p for p, _ in todo}) if todo else 0} to run "
                    f"(the rest done or identical)")
-        for (level, elements, eorder, wall, elastic), sec in est.seconds_per_point.items():
+        for (level, elements, eorder, wall), sec in est.seconds_per_point.items():
             click.echo(f"  level {level} {elements}{', wall' if wall else ''}"
-                       f"{f', elastic order {eorder}' if elastic else ', rigid'}: {sec:.1f} s per point")
+                       f"{f', elastic order {eorder}' if eorder else ', rigid'}: {sec:.1f} s per point")
         click.echo(f"estimated: {est.total_seconds / 60:.1f} min serial, {est.wall_seconds / 60:.1f} min on {jobs} jobs; "
                    f"memory per worker about {est.memory_bytes / 2**20:.0f} MiB")
         return

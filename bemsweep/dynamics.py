@@ -214,8 +214,10 @@ def iterate_shape(model, state, tolerance, max_iterations):
         rates = model.rates(state)
         last = change
         if change <= tolerance * max(np.linalg.norm(u), 1e-300):
-            break
-    return state, rates, contraction
+            return state, rates, contraction
+    raise StepFailure(f"fixed point of the shape update not converged in {max_iterations} iterations "
+                      f"(time.fixed_point_iterations; last relative change {last / max(np.linalg.norm(u), 1e-300):.2g}, "
+                      f"time.fixed_point_tolerance = {tolerance:g})")
 
 
 @dataclass

@@ -25,6 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from bemsweep.errors import InputError
+from bemsweep.fluid import cross_matrix
 from bemsweep.operators import Discretisation
 from bemsweep.quadrature import QuadratureOptions
 
@@ -142,22 +143,33 @@ class ElasticCompliance:
         m = self.mesh
         if len(t) == self.disc.ndof:
             return t
+        if len(t) == m.n_elements:  # constant per element -> area-weighted corner values
+            t = m.element_to_vertex(t)
         if len(t) == m.n_vertices:  # linear corner field -> quadratic nodes
-            return m.edge_interpolate(t)
+            return t if self.disc.order == 1 else m.edge_interpolate(t)
         if len(t) == len(m.nodes):  # quadratic node field -> the corners of a linear one
             return t[: m.n_vertices]
-        raise ValueError(f"traction has {len(t)} rows; the mesh has {m.n_vertices} corners, {len(m.nodes)} nodes")
+        raise ValueError(f"traction has {len(t)} rows; the mesh has {m.n_elements} elements, "
+                         f"{m.n_vertices} corners, {len(m.nodes)} nodes")
+
+    @cached_property
+    def _rigid_modes(self):
+        """Rigid-mode traction fields (3n, 6): uniform e_k and rotational e_k x r at the
+        nodes, and the LU of their 6x6 loads C @ modes."""
+        r = self.disc.targets - self.center
+        n = len(r)
+        modes = np.hstack([np.tile(np.eye(3), (n, 1)), -cross_matrix(r).reshape(3 * n, 3)])
+        return modes, sla.lu_factor(self._rigid @ modes)
 
     def balance(self, traction):
-        """Remove the net force and torque of a (n, 3) body-frame traction by the smallest
-        correction in the span of the rigid-mode tractions; returns (traction, Imbalance)."""
-        C = self._rigid
+        """Remove the net force and torque of a (n, 3) body-frame traction by subtracting
+        a rigid-mode traction field (smooth: no node is singled out, unlike a correction
+        weighted by nodal integrals, which vanish at the corners of six-node elements);
+        returns (traction, Imbalance)."""
+        modes, lu = self._rigid_modes
         t = np.asarray(traction, dtype=float).reshape(-1)
-        load = C @ t
-        # correction t - C^T a with C (t - C^T a) = 0, weighted by the nodal areas
-        w = np.repeat(1.0 / self.disc.weights, 3)
-        a = np.linalg.solve((C * w) @ C.T, load)
-        t_bal = t - w * (C.T @ a)
+        load = self._rigid @ t
+        t_bal = t - modes @ sla.lu_solve(lu, load)
         return t_bal.reshape(-1, 3), Imbalance(load[:3].copy(), load[3:].copy())
 
     def displacement(self, traction, shear_modulus=1.0, rotation=None):

@@ -9,7 +9,7 @@ never evaluates it, and its near field is judged from the image of the target.
 
 from collections import Counter
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numba as nb
 import numpy as np
@@ -222,7 +222,7 @@ def assemble(kernel, image_kernel, params, targets, geom, sing, far, opts):
         work = np.empty((3, 3, 3))
         y = np.empty(3)
         n = np.empty(3)
-        buf = (K, work, np.empty((5, 6)), y, n, np.empty((1, 3)))
+        buf = (K, work, np.empty((5, 6)), y, n, np.empty((1, dofs.shape[1])))
         stack = np.empty((3 * max_depth + 2, 7))
         sub = np.empty((base_pts.shape[0], 2))
         row = A[3 * i : 3 * i + 3]
@@ -253,6 +253,16 @@ def assemble(kernel, image_kernel, params, targets, geom, sing, far, opts):
                                         base_pts, base_w, row, buf, stack, sub)
         evaluations[i] = count
     return A, evaluations
+
+
+@lru_cache(maxsize=None)
+def _singular_rule(apex, order):
+    return singular_rule(apex, order)
+
+
+@lru_cache(maxsize=None)
+def _triangle_rule(degree):
+    return triangle_rule(degree)
 
 
 def kernel_marker(kid):
@@ -309,7 +319,7 @@ class Discretisation:
         else:
             raise InputError(f"density order {self.order!r}: must be 0, 1 or 2")
         perm = np.argsort(owner, kind="stable")
-        rules = [singular_rule(a, self.quadrature.singular_order) for a in apexes]
+        rules = [_singular_rule(a, self.quadrature.singular_order) for a in apexes]
         # target i is singular on elements sing_elem[ptr[i]:ptr[i+1]] at local node sing_local
         self._singular = (
             np.concatenate([[0], np.cumsum(np.bincount(owner, minlength=self.ndof))]).astype(np.int64),
@@ -317,7 +327,7 @@ class Discretisation:
             np.ascontiguousarray(sing_local[perm]).astype(np.int64),
             *_stack_rules(rules),
         )
-        self.base_pts, self.base_w = triangle_rule(self.quadrature.far_degree)
+        self.base_pts, self.base_w = _triangle_rule(self.quadrature.far_degree)
 
     @cached_property
     def targets(self):

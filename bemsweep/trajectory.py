@@ -18,6 +18,8 @@ import xarray as xr
 from bemsweep import __version__
 
 CA_DEFINITION = "mu*gammadot/G"
+_UMASK = os.umask(0o022)  # read once (changing it per write would race with other threads)
+os.umask(_UMASK)
 
 #: variable -> (dims, units, long_name)
 VARIABLES = {
@@ -111,9 +113,7 @@ def write_dataset(ds, path):
     os.close(fd)
     try:
         ds.to_netcdf(tmp, engine="netcdf4")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual mode
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual mode
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

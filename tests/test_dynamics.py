@@ -64,9 +64,9 @@ def test_elastic_sphere_tank_treads_unbounded(nu):
     assert c.regime == "tank_treading"
     assert c.deformation_mean == pytest.approx(1.25 * Ca, rel=2e-2)
     assert c.inclination_mean == pytest.approx(45.0, abs=1.0)
-    # the material turns while the shape stands still
+    # the material turns at the vorticity's rate gammadot/2 while the shape stands still
     rate = np.polyfit(ds.time.values[30:], ds.material_angle.values[30:], 1)[0]
-    assert rate == pytest.approx(-np.degrees(ds.angular_velocity.values[-1, 1]), rel=1e-3)
+    assert rate == pytest.approx(-np.degrees(0.5), rel=5e-3)
     D = ds.taylor_deformation.values[-1]
     dV = ds.volume.values[-1] / ds.volume.values[0] - 1
     assert abs(dV) < 2 * D**2  # second order only
@@ -100,6 +100,15 @@ def test_soft_prolates_near_the_wall_tumble_or_tremble(aspect_ratio, regime, per
     if regime == "trembling":  # bounded oscillation about 45 degrees, not through the flow direction
         assert 40.0 < c.inclination_mean < 50.0 and 2.0 < c.inclination_amplitude < 15.0
     assert c.height_drift < 0  # the paper's split drifts toward the wall (physics.md section 1)
+
+
+@pytest.mark.parametrize("elements, order", [("flat_constant", 2), ("flat_linear", 1), ("curved_quadratic", 2)])
+def test_every_element_type_loads_the_elastic_body(elements, order):
+    """Per-element, corner and node tractions all reach the compliance: D -> (5/4) Ca."""
+    ds = run(scene(flow={"capillary_number": 0.05}, mesh={"level": 2, "elements": elements, "elastic_order": order},
+                   time={"t_end": 0.5, "dt": 0.05}))
+    assert ds.attrs["status"] == "completed"
+    assert ds.taylor_deformation.values[-1] == pytest.approx(1.25 * 0.05, rel=0.05)
 
 
 def test_fixed_point_shape_update_contracts_and_removes_the_lag():

@@ -104,12 +104,17 @@ def test_unbalanced_traction_is_projected_and_the_imbalance_reported():
     ec = elastic_compliance(icosphere(2), 0.3)
     t = ec.mesh.node_normals @ LOADS["random"]
     push = np.array([0.2, -0.1, 0.4])
+    twist = 0.05 * np.cross([0.3, 1.0, -0.2], ec.mesh.nodes - ec.mesh.centroid)  # a net torque
     u0, imb0 = ec.displacement(t)
     u1, imb1 = ec.displacement(t + push)
     np.testing.assert_allclose(imb0.force, 0.0, atol=1e-12)
     np.testing.assert_allclose(imb1.force, push * ec.disc.weights.sum(), rtol=1e-12)
     np.testing.assert_allclose(imb1.torque, 0.0, atol=1e-10)
     np.testing.assert_allclose(u1, u0, atol=1e-10)
+    u2, imb2 = ec.displacement(t + twist)
+    assert np.linalg.norm(imb2.torque) > 0.1
+    # a rigid-mode traction is removed whole: no node singled out, the response unchanged
+    np.testing.assert_allclose(u2, u0, atol=1e-9 * np.abs(u0).max())
 
 
 def test_lab_frame_displacement_is_the_rotated_body_frame_one():

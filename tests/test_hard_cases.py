@@ -47,17 +47,19 @@ def test_translation_along_the_wall_changes_nothing(rotvec, h, dx, dy):
     np.testing.assert_allclose(W2, W, atol=1e-9)
 
 
-@settings(max_examples=4, deadline=None)
-@given(rotations, heights, st.floats(-3, 3).filter(lambda a: abs(a) > 1e-3))
-def test_mobility_is_linear_in_the_shear_rate_and_reversible(rotvec, h, rate):
-    solver = RigidBodySolver(place(BODY, rotation_matrix(rotvec), h), wall=True)
-    one = solver.mobility(1.0)
-    scaled = solver.mobility(rate)
-    back = solver.mobility(-1.0)  # Stokes flow runs backwards when the shear does
-    for a, b in ((scaled.velocity, rate * one.velocity), (scaled.angular_velocity, rate * one.angular_velocity),
-                 (back.velocity, -one.velocity), (back.angular_velocity, -one.angular_velocity),
-                 (scaled.traction, rate * one.traction)):
-        np.testing.assert_allclose(a, b, atol=1e-10 * max(1.0, abs(rate)))
+@settings(max_examples=3, deadline=None)
+@given(rotations, heights)
+def test_grand_resistance_matrix_is_symmetric(rotvec, h):
+    """Lorentz reciprocity: the 6x6 map (U, Omega) -> -(F, T) is symmetric for any body
+    and any wall distance; the discrete one to discretisation accuracy."""
+    solver = RigidBodySolver(place(ellipsoid_mesh((1.4, 1.0, 0.7), 2), rotation_matrix(rotvec), h), wall=True)
+    R = np.zeros((6, 6))
+    for k in range(6):
+        e = np.eye(6)[k]
+        r = solver.resistance(e[:3], e[3:])
+        R[:, k] = -np.concatenate([r.force, r.torque])
+    assert np.all(np.linalg.eigvalsh(0.5 * (R + R.T)) > 0)  # dissipative
+    assert np.abs(R - R.T).max() < 2e-3 * np.abs(R).max()
 
 
 def test_soft_particles_report_their_strain_and_warn_beyond_the_limit():

@@ -102,6 +102,18 @@ class Mesh:
     def vertex_normals(self):
         return self.node_normals[: self.n_vertices]
 
+    def element_to_vertex(self, element_values):
+        """Corner values of a field given per element: the area-weighted mean of the
+        elements around each corner."""
+        v = np.asarray(element_values, dtype=float)
+        w = self.areas.reshape((-1,) + (1,) * (v.ndim - 1))
+        acc = np.zeros((self.n_vertices,) + v.shape[1:])
+        wsum = np.zeros(self.n_vertices)
+        for k in range(3):
+            np.add.at(acc, self.triangles[:, k], w * v)
+            np.add.at(wsum, self.triangles[:, k], self.areas)
+        return acc / wsum.reshape((-1,) + (1,) * (v.ndim - 1))
+
     def edge_interpolate(self, vertex_values):
         """Values at all nodes of a field given at the corners and linear on each element:
         an edge node gets the mean of its edge's two corners."""

@@ -26,8 +26,9 @@ class Estimate:
 
 
 def cost_class(scene):
+    """(level, elements, elastic order or 0 when rigid, wall)."""
     return (scene.mesh.level, scene.mesh.elements, scene.mesh.elastic_order if scene.is_elastic else 0,
-            scene.has_wall, scene.is_elastic)
+            scene.has_wall)
 
 
 def memory_per_point(scene):

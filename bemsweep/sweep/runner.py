@@ -52,15 +52,22 @@ def pending_points(config, store, retry_failed=False):
 
 def run_sweep(config, out, jobs=None, scheduler=None, retry_failed=False, update=False, progress=True):
     """Run every pending point of ``config`` into ``out``; returns the store and counts."""
+    store = SweepStore(out)
+    if store.root.exists() and not store.config_file.exists() and any(store.root.iterdir()):
+        store.claim(config, update=update)  # refuses a folder that is not a sweep, before locking it
+    with store.lock():
+        store.claim(config, update=update)
+        return store, _run_pending(config, store, jobs, scheduler, retry_failed, progress)
+
+
+def _run_pending(config, store, jobs, scheduler, retry_failed, progress):
     from tqdm import tqdm
 
-    store = SweepStore(out)
-    store.claim(config, update=update)
     todo = pending_points(config, store, retry_failed)
     total = len({point_id(scene) for _, scene in config.points()})
     counts = {"total": total, "skipped": total - len(todo), "completed": 0, "failed": 0}
     if not todo:
-        return store, counts
+        return counts
     jobs = jobs or os.cpu_count() or 1
     threads = max(1, (os.cpu_count() or 1) // jobs)
     bar = tqdm(total=len(todo), unit="point", disable=not progress, desc="sweep")
@@ -73,7 +80,7 @@ def run_sweep(config, out, jobs=None, scheduler=None, retry_failed=False, update
         running = min(jobs if not scheduler else len(todo), len(todo) - bar.n)
         bar.set_postfix(running=running, failed=counts["failed"])
     bar.close()
-    return store, counts
+    return counts
 
 
 def _joblib_results(todo, jobs, threads):

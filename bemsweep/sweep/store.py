@@ -8,8 +8,10 @@ Every file is written atomically, so a killed sweep leaves only whole records, a
 rerun finds them by the point identity (``bemsweep.sweep.config.point_id``).
 """
 
+import fcntl
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import xarray as xr
@@ -37,10 +39,24 @@ class SweepStore:
                     f"--out {self.root}: holds a sweep of another config; use a new --out, or --update "
                     "to run the changed points there (existing records are kept)"
                 )
-        elif self.root.exists() and any(self.root.iterdir()):
+        elif self.root.exists() and any(p.name != ".lock" for p in self.root.iterdir()):
             raise InputError(f"--out {self.root}: exists and is not a bemsweep sweep folder")
         self.runs.mkdir(parents=True, exist_ok=True)
         _atomic_text(self.config_file, text)
+
+    @contextmanager
+    def lock(self):
+        """Hold DIR for one run: a second ``bemsweep run`` on it is refused, not doubled."""
+        self.root.mkdir(parents=True, exist_ok=True)
+        with open(self.root / ".lock", "w") as f:
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise InputError(f"--out {self.root}: another bemsweep run is using it") from None
+            try:
+                yield self
+            finally:
+                fcntl.flock(f, fcntl.LOCK_UN)
 
     def path(self, pid):
         return self.runs / f"{pid}.nc"
