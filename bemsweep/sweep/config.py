@@ -17,7 +17,7 @@ from bemsweep.errors import InputError
 from bemsweep.scene import _TABLES, read_toml, scene_from_dict
 
 #: bump when a change to the numerics changes results: it is part of every point's identity
-MODEL_REVISION = 2
+MODEL_REVISION = 3
 
 
 @dataclass(frozen=True)
