@@ -62,6 +62,58 @@ def _built(mesh, order):
     return ec
 
 
+def step_cost_table(levels, out_png):
+    """Cost of one coupled step (wall + elasticity) against N, split into its parts, with
+    the fitted exponent; the parts are timed separately on the same shape."""
+    from bemsweep.dynamics import ParticleModel, simulate
+    from bemsweep.scene import scene_from_dict
+
+    print("\n## Coupled step (prolate r = 0.8, Ca = 0.1, h = 3, ab2): cost against N")
+    print(f"{'level':>5} {'elements':>8} {'step s':>8} {'assembly':>9} {'LU':>7} {'elastic':>8} {'rest':>7}")
+    rows = []
+    for level in levels:
+        order = 2 if level <= 3 else 1  # quadratic at level 4 needs ~20 GB
+        sc = scene_from_dict({"particle": {"shape": "prolate", "aspect_ratio": 0.8}, "flow": {"capillary_number": 0.1},
+                              "wall": {"height": 3.0}, "mesh": {"level": level, "elastic_order": order},
+                              "time": {"t_end": 0.05, "dt": 0.05}})
+        n = 3 if level <= 3 else 1
+        simulate(sc)  # compile, warm
+        t0 = time.perf_counter()
+        simulate(sc)
+        one = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        simulate(sc.replace(**{"time.t_end": 0.05 * (1 + n)}))
+        step = (time.perf_counter() - t0 - one) / n
+        model = ParticleModel(sc)
+        state = model.initial_state()
+        mesh = model.surface(state)
+        solver = RigidBodySolver(mesh, wall=True, center=state.centroid, validate=False)
+        t_asm, _ = best_of(lambda: solver.disc.assemble("single_layer", wall=True), 2)
+        solver.single_layer
+        t_lu, _ = best_of(lambda: type(solver).mobility_lu.func(solver), 2)
+        traction = solver.mobility().traction
+        model.displacement(traction)  # build the compliance
+        t_el, _ = best_of(lambda: model.displacement(traction), 3)
+        rest = step - t_asm - t_lu - t_el
+        rows.append((mesh.n_elements, step))
+        print(f"{level:5d} {mesh.n_elements:8d} {step:8.3f} {t_asm:9.3f} {t_lu:7.3f} {t_el:8.3f} {rest:7.3f}")
+    N, T = np.array(rows).T
+    p = np.polyfit(np.log(N), np.log(T), 1)[0]
+    print(f"fitted exponent: step time ~ N^{p:.2f}")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.6), constrained_layout=True)
+    ax.loglog(N, T, "o-", label=f"coupled step, ~N^{p:.2f}")
+    ax.set_xlabel("elements N")
+    ax.set_ylabel("wall time per step (s)")
+    ax.legend()
+    fig.savefig(out_png, dpi=120)
+    print(f"plot: {out_png}")
+
+
 def stokeslet_table(n, repeat):
     print(f"\n## Free-space Stokeslet sum, {n} sources = targets (self term skipped)")
     rng = np.random.default_rng(1)
@@ -90,12 +142,14 @@ def stokeslet_table(n, repeat):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="levels 2-3 only, one repeat")
+    ap.add_argument("--plot", default="bench-step-cost.png", help="where to draw the step cost against N")
     args = ap.parse_args()
     repeat = 1 if args.quick else 3
     print(f"numba threads: {numba.get_num_threads()}, cores: {os.cpu_count()}")
     mobility_table((2, 3) if args.quick else (2, 3, 4), repeat)
     cases = [(2, 1), (2, 2), (3, 1)] if args.quick else [(2, 1), (2, 2), (3, 1), (3, 2), (4, 1)]
     compliance_table(cases, repeat)
+    step_cost_table((1, 2, 3) if args.quick else (1, 2, 3, 4), args.plot)
     stokeslet_table(8000, repeat)
 
 
