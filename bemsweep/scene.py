@@ -192,7 +192,7 @@ class Scene:
         return scene_from_dict(_merge(self.to_dict(), dotted))
 
 
-_TABLES = {
+TABLES = {
     "particle": Particle,
     "flow": Flow,
     "wall": Wall,
@@ -218,11 +218,11 @@ def scene_from_dict(data, source="scene"):
         raise InputError(f"{source}: must be a table of tables")
     tables = {}
     for name, values in data.items():
-        if name not in _TABLES:
-            raise InputError(f"{name}: unknown table (allowed: {', '.join(_TABLES)})")
+        if name not in TABLES:
+            raise InputError(f"{name}: unknown table (allowed: {', '.join(TABLES)})")
         if not isinstance(values, dict):
             raise InputError(f"{name}: must be a table")
-        cls = _TABLES[name]
+        cls = TABLES[name]
         allowed = {f.name for f in dataclasses.fields(cls)}
         for key in values:
             if key not in allowed:

@@ -56,9 +56,8 @@ class Mesh:
         degree-``degree`` rule on every element; cached per degree."""
         key = ("rule", degree)
         if key not in self._cache:
-            pts, w = triangle_rule(degree)
-            self._cache[key] = (pts, *map_rule(self.element_nodes, pts, w))
-        return self._cache[key][1:]
+            self._cache[key] = map_rule(self.element_nodes, *triangle_rule(degree))
+        return self._cache[key]
 
     @cached_property
     def areas(self):

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bemsweep.errors import InputError
-from bemsweep.scene import _TABLES, read_toml, scene_from_dict
+from bemsweep.scene import TABLES, read_toml, scene_from_dict
 
 #: bump when a change to the numerics changes results: it is part of every point's identity
 MODEL_REVISION = 3
@@ -77,7 +77,7 @@ def _scene_at(base, dotted):
 
 def _axis(key, spec):
     table, _, name = key.partition(".")
-    if table not in _TABLES or name not in {f.name for f in dataclasses.fields(_TABLES[table])}:
+    if table not in TABLES or name not in {f.name for f in dataclasses.fields(TABLES[table])}:
         raise InputError(f"sweep.{key}: unknown scene key (use a dotted key such as flow.capillary_number)")
     if isinstance(spec, dict):
         extra = set(spec) - {"start", "stop", "num"}

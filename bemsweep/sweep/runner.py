@@ -53,8 +53,7 @@ def pending_points(config, store, retry_failed=False):
 def run_sweep(config, out, jobs=None, scheduler=None, retry_failed=False, update=False, progress=True):
     """Run every pending point of ``config`` into ``out``; returns the store and counts."""
     store = SweepStore(out)
-    if store.root.exists() and not store.config_file.exists() and any(store.root.iterdir()):
-        store.claim(config, update=update)  # refuses a folder that is not a sweep, before locking it
+    store.check(config, update=update)  # before the lock file is made in a foreign folder
     with store.lock():
         store.claim(config, update=update)
         return store, _run_pending(config, store, jobs, scheduler, retry_failed, progress)

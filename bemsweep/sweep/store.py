@@ -29,9 +29,9 @@ class SweepStore:
     def config_file(self):
         return self.root / "sweep.toml"
 
-    def claim(self, config, update=False):
-        """Make DIR for ``config``; an existing DIR of another config is refused unless
-        ``update`` (its records stay; the config file is replaced)."""
+    def check(self, config, update=False):
+        """Refuse a DIR of another config (unless ``update``: its records stay) or a
+        non-empty folder that is not a sweep; writes nothing."""
         text = toml_dumps(config.to_dict())
         if self.config_file.exists():
             if self.config_file.read_text() != text and not update:
@@ -41,6 +41,11 @@ class SweepStore:
                 )
         elif self.root.exists() and any(p.name != ".lock" for p in self.root.iterdir()):
             raise InputError(f"--out {self.root}: exists and is not a bemsweep sweep folder")
+        return text
+
+    def claim(self, config, update=False):
+        """Make DIR for ``config`` after :meth:`check`; the config file is (re)written."""
+        text = self.check(config, update)
         self.runs.mkdir(parents=True, exist_ok=True)
         _atomic_text(self.config_file, text)
 
