@@ -23,7 +23,7 @@ from bemsweep.elastic import elastic_compliance
 from bemsweep.errors import InputError, MeshError
 from bemsweep.fluid import RigidBodySolver, shear_flow
 from bemsweep.geometry import ellipsoid_mesh, inclination_rotation, spheroid_semi_axes
-from bemsweep.geometry.metrics import max_edge_strain, taylor_deformation
+from bemsweep.geometry.metrics import gap_element_size, max_edge_strain, taylor_deformation
 from bemsweep.operators import element_type
 
 SCHEMES = {}
@@ -121,11 +121,29 @@ class ParticleModel:
         state = State(0.0, np.array([0.0, 0.0, height]), initial_rotation(self.scene.particle.orientation),
                       np.zeros_like(self.body.nodes))
         if self.wall:
+            mesh = self.surface(state)
             try:
-                self.surface(state).validate(wall=True)
+                mesh.validate(wall=True)
             except MeshError as exc:
                 raise InputError(f"wall.height = {height:g}: the particle touches the wall ({exc})") from None
+            unresolved = self.unresolved_gap(mesh)
+            if unresolved:
+                raise InputError(f"wall.height = {height:g}: {unresolved}")
         return state
+
+    def unresolved_gap(self, mesh):
+        """Why the mesh cannot resolve its gap to the wall ("" if it can).  The error of
+        a near-wall solve follows (element size at the gap) / gap: at most
+        ``mesh.gap_ratio`` (2: about 1% in the lubrication force of a sphere)."""
+        gap, size = gap_element_size(mesh)
+        ratio = self.scene.mesh.gap_ratio
+        if size <= ratio * gap:
+            return ""
+        level = self.scene.mesh.level
+        need = level + int(np.ceil(np.log2(size / (ratio * gap))))
+        return (f"the gap {gap:.3g} a is below what mesh.level = {level} resolves (elements {size:.2g} a wide "
+                f"at the gap; mesh.gap_ratio = {ratio:g} needs a gap >= {size / ratio:.3g} a); "
+                f"mesh.level = {need} would resolve it")
 
     # ------------------------------------------------------------ one evaluation
     def surface(self, state):
@@ -145,6 +163,9 @@ class ParticleModel:
             mesh.validate(wall=self.wall, topology=False)
         except MeshError as exc:
             raise StepFailure(str(exc)) from None
+        unresolved = self.wall and self.unresolved_gap(mesh)
+        if unresolved:
+            raise StepFailure(f"the particle closed on the wall: {unresolved}")
         solver = RigidBodySolver(mesh, wall=self.wall, elements=self.scene.mesh.elements, center=state.centroid,
                                  validate=False)
         m = solver.mobility()

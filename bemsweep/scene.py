@@ -101,9 +101,11 @@ class MeshSettings:
     level: int = 2
     elements: str = "curved_linear"
     elastic_order: int = 2
+    gap_ratio: float = 2.0  # elements at most this many wall gaps wide (~1% in the gap force)
 
     def check(self):
         _number("mesh.level", self.level, 0, 5, integer=True)
+        _number("mesh.gap_ratio", self.gap_ratio, 0.1, 100.0)
         _choice("mesh.elements", self.elements, tuple(ELEMENT_TYPES))
         _choice("mesh.elastic_order", self.elastic_order, (1, 2))
 
@@ -178,6 +180,8 @@ class Scene:
         else:
             p.pop("semi_axes")
         p.pop("strain_limit")  # only decides a warning
+        if not self.has_wall:
+            d["mesh"].pop("gap_ratio")
         if not self.is_elastic:
             p.pop("poisson_ratio")
             d["mesh"].pop("elastic_order")

@@ -1,13 +1,76 @@
-"""Hard cases and invariances (issue 7, in progress): exact symmetries of the discrete
-problem, checked on random placements."""
+"""Hard cases: small gaps, slender bodies, soft and near-incompressible particles, long
+runs, closing gaps and stiff steps, each converging or stopping with a named reason; and
+exact symmetries of the discrete problem on random placements."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bemsweep.dynamics import rotation_matrix
+from bemsweep.classify import classify_regime
+from bemsweep.dynamics import ParticleModel, rotation_matrix, simulate
+from bemsweep.errors import InputError
 from bemsweep.fluid import RigidBodySolver
-from bemsweep.geometry import Mesh, ellipsoid_mesh, place
+from bemsweep.geometry import Mesh, ellipsoid_mesh, icosphere, place, spheroid
+from bemsweep.geometry.metrics import element_quality
+from bemsweep.reference import brenner_perpendicular, jeffery_period
+from bemsweep.scene import scene_from_dict
+from bemsweep.trajectory import make_trajectory
+
+
+def run(scene):
+    rec, status, reason, _ = simulate(scene)
+    return make_trajectory(rec, scene, status, reason)
+
+
+# ------------------------------------------------------------------ small gaps
+def test_small_gap_resistance_and_mobility_converge_at_gap_005():
+    """delta / a = 0.05: Brenner's exact drag toward the wall (~ a / delta) and the free
+    sphere's motion in shear converge as the mesh refines; the adaptive quadrature of
+    each element near its own wall image carries the 1/delta lubrication load."""
+    h = 1.05
+    ref = brenner_perpendicular(h)
+    drag_err, motion = [], []
+    for level in (2, 3, 4):
+        solver = RigidBodySolver(place(icosphere(level), np.eye(3), h), wall=True)
+        drag_err.append(abs(solver.resistance(velocity=[0, 0, -1.0]).force[2] / (6 * np.pi) / ref - 1))
+        m = solver.mobility()
+        motion.append([m.velocity[0], m.angular_velocity[1]])
+    # measured 10%, 4.2%, 0.67%
+    assert drag_err[2] < 0.01 and drag_err[1] < 0.6 * drag_err[0] and drag_err[2] < 0.3 * drag_err[1]
+    d = np.abs(np.diff(np.array(motion), axis=0)).max(axis=1)
+    assert d[1] < 0.5 * d[0]  # successive differences shrink: converging
+    # near contact a free sphere slides slower than the ambient flow at its centre and spins slower than 1/2
+    assert 0.0 < motion[-1][0] < h and 0.0 < motion[-1][1] < 0.5
+
+
+def test_below_the_resolvable_gap_the_run_names_the_level_that_resolves_it():
+    sc = scene_from_dict({"wall": {"height": 1.05}, "mesh": {"level": 2}, "time": {"t_end": 0.1, "dt": 0.05}})
+    with pytest.raises(InputError, match=r"mesh.level = 4 would resolve it"):
+        ParticleModel(sc).initial_state()
+    ParticleModel(sc.replace(**{"mesh.level": 4})).initial_state()  # resolved: no error
+    # in a run: a prolate tumbling near the wall swings its tip down to a gap of ~0.11
+    tumbling = scene_from_dict({"particle": {"shape": "prolate", "aspect_ratio": 0.5}, "wall": {"height": 1.7},
+                                "mesh": {"level": 1}, "time": {"t_end": 6.0, "dt": 0.1}})
+    tr = run(tumbling)
+    assert tr.attrs["status"] == "failed"
+    assert "closed on the wall" in tr.attrs["reason"] and "would resolve it" in tr.attrs["reason"]
+    assert float(tr.gap.min()) > 0.0  # stopped before any garbage: the last recorded gap is positive
+
+
+# ------------------------------------------------------------------ slender bodies
+@pytest.mark.parametrize("shape", ["prolate", "oblate"])
+def test_slender_spheroid_meshes_keep_their_quality_and_jeffery_period(shape):
+    # circumradius / (2 inradius): scaling a sphere gave 7.2 (prolate) and 2.5 -> 5.2 (oblate,
+    # growing with level); the meridian-arc map keeps 3.6 and 1.5 at every level
+    q = [element_quality(spheroid(shape, 0.2, level)).max() for level in (1, 2, 3, 4)]
+    assert max(q) < (4.0 if shape == "prolate" else 1.6) and q[-1] < 1.05 * q[1]
+    sc = scene_from_dict({"particle": {"shape": shape, "aspect_ratio": 0.2}, "mesh": {"level": 2},
+                          "time": {"t_end": 36.0, "dt": 0.05}})
+    c = classify_regime(run(sc))
+    assert c.regime == "tumbling"
+    # measured 1.5% (prolate) and 0.5% (oblate) at level 2; 0.05% and 0.01% at level 3
+    assert abs(c.period / jeffery_period(0.2) - 1) < 0.02
 
 BODY = ellipsoid_mesh((1.4, 1.0, 0.7), 1)
 rotations = st.lists(st.floats(-np.pi, np.pi), min_size=3, max_size=3)

@@ -57,3 +57,25 @@ def max_edge_strain(reference, displacement):
     l0 = np.stack([np.linalg.norm(x0[:, a] - x0[:, b], axis=1) for a, b in pairs])
     l1 = np.stack([np.linalg.norm(x1[:, a] - x1[:, b], axis=1) for a, b in pairs])
     return float(np.abs(l1 / l0 - 1.0).max())
+
+
+def element_quality(mesh):
+    """Per element, circumradius / (2 inradius) of the corner triangle: 1 for an
+    equilateral triangle, large for a sliver."""
+    v = mesh.nodes[mesh.triangles]
+    a, b, c = (np.linalg.norm(v[:, i] - v[:, j], axis=1) for i, j in ((1, 2), (2, 0), (0, 1)))
+    s = 0.5 * (a + b + c)
+    area = np.sqrt(np.maximum(s * (s - a) * (s - b) * (s - c), 0.0))
+    return a * b * c * s / (8.0 * area**2)
+
+
+def gap_element_size(mesh):
+    """(gap, size): the lowest z of the surface and the longest edge of the elements
+    that bound the gap (a corner within twice the gap of the wall).  The error of a
+    near-wall solve follows size / gap (``tests/test_hard_cases.py``)."""
+    gap = mesh.min_height
+    lowest = mesh.nodes[mesh.triangles][..., 2].min(axis=1)
+    near = lowest <= 2.0 * gap
+    if not near.any():
+        near = lowest == lowest.min()
+    return gap, float(mesh.sizes[near].max())

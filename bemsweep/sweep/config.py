@@ -17,7 +17,7 @@ from bemsweep.errors import InputError
 from bemsweep.scene import TABLES, read_toml, scene_from_dict
 
 #: bump when a change to the numerics changes results: it is part of every point's identity
-MODEL_REVISION = 3
+MODEL_REVISION = 4
 
 
 @dataclass(frozen=True)
