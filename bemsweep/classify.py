@@ -129,14 +129,32 @@ def classify_by_inclination(ds, options):
                           float(len(intervals)), _regularity(intervals))
 
 
-def height_drift(ds, transient):
-    """Mean vertical velocity of the centroid after the transient (NaN if not recorded)."""
+def period_means(t, y, period, start):
+    """Means of ``y`` (uniform samples at times ``t``) over the whole periods that fit
+    after ``start``, and the mid time of each."""
+    n = int((t[-1] - start) // period) if np.isfinite(period) and period > 0 else 0
+    means, mids = [], []
+    for k in range(n):
+        window = (t >= start + k * period) & (t < start + (k + 1) * period)
+        means.append(y[window].mean(axis=0))
+        mids.append(start + (k + 0.5) * period)
+    return np.array(means), np.array(mids)
+
+
+def height_drift(ds, transient, period=np.nan):
+    """Mean vertical velocity of the centroid after the transient (NaN if not recorded):
+    the slope of the per-period mean heights when the motion repeats (end points would
+    carry the oscillation within a period), else the least-squares slope."""
     if "centroid" not in ds or ds["time"].size < 2:
         return np.nan
     t = ds["time"].values
-    keep = t >= t[0] + transient * (t[-1] - t[0])
-    z = ds["centroid"].values[keep, 2]
-    return float((z[-1] - z[0]) / (t[keep][-1] - t[keep][0])) if keep.sum() > 1 else np.nan
+    start = t[0] + transient * (t[-1] - t[0])
+    z = ds["centroid"].values[:, 2]
+    means, mids = period_means(t, z, period, start)
+    if len(means) >= 2:
+        return float(np.polyfit(mids, means, 1)[0])
+    keep = t >= start
+    return float(np.polyfit(t[keep], z[keep], 1)[0]) if keep.sum() > 1 else np.nan
 
 
 def classify_regime(ds, method="inclination", **options):
@@ -145,4 +163,4 @@ def classify_regime(ds, method="inclination", **options):
         raise InputError(f"classify.method = {method!r}: must be one of {', '.join(CLASSIFIERS)}")
     opts = ClassifierOptions(**options)
     result = CLASSIFIERS[method](ds, opts)
-    return replace(result, height_drift=height_drift(ds, opts.transient))
+    return replace(result, height_drift=height_drift(ds, opts.transient, result.period))

@@ -162,10 +162,7 @@ class ParticleModel:
         try:  # the connectivity never changes: check only what a motion can break
             mesh.validate(wall=self.wall, topology=False)
         except MeshError as exc:
-            raise StepFailure(str(exc)) from None
-        unresolved = self.wall and self.unresolved_gap(mesh)
-        if unresolved:
-            raise StepFailure(f"the particle closed on the wall: {unresolved}")
+            raise StepFailure(f"invalid surface after the update: {exc}") from None
         solver = RigidBodySolver(mesh, wall=self.wall, elements=self.scene.mesh.elements, center=state.centroid,
                                  validate=False)
         m = solver.mobility()
@@ -218,6 +215,40 @@ def rk2(model, state, rates, dt, previous):
     return model.move(state, U, W, dt, u), imbalance
 
 
+def contraction_failure(model, contraction, gap):
+    """The reason a shape update that stops contracting ends the run; it names the
+    largest Ca that would contract (the contraction grows in proportion to Ca)."""
+    limit = model.scene.time.contraction_limit
+    where = (f" at the wall gap {gap:.3g} a (the traction in the gap pulls the surface in faster than "
+             f"elasticity resists)" if np.isfinite(gap) else "")
+    return (f"the shape update stops contracting (contraction {contraction:.3g} >= time.contraction_limit = "
+            f"{limit:g}){where}; flow.capillary_number <= {model.ca * limit / contraction:.3g} would contract here")
+
+
+def measure_contraction(model, state, rates):
+    """Contraction factor of the shape update u -> F(u) at fixed (c, R): the secant
+    |F(u*) - u*| / |u* - u| (max norm) along the update u* = F(u), for one more fluid solve.
+    A trial shape that a motion could not reach (through the wall) does not contract."""
+    u1, _ = model.displacement(rates.traction_body)
+    try:
+        r1 = model.rates(replace(state, displacement=u1))
+    except StepFailure as exc:
+        raise StepFailure(f"the shape update does not contract: one update would give an invalid surface ({exc})") from None
+    u2, _ = model.displacement(r1.traction_body)
+    # the max norm: a dimple closing the gap moves few nodes, and a 2-norm would average it away
+    step = np.abs(u1 - state.displacement).max()
+    contraction = float(np.abs(u2 - u1).max() / step) if step > 0 else 0.0
+    if model.wall and contraction < 1.0:
+        # Aitken: the updates sum to the fixed point; does its gap still lie above the wall?
+        gap0, gap1 = model.surface(state).min_height, r1.mesh.min_height
+        limit_gap = gap1 - max(gap0 - gap1, 0.0) * contraction / (1.0 - contraction)
+        if limit_gap <= 0.0:
+            raise StepFailure(f"the shape update closes the gap: one update takes it from {gap0:.3g} a to "
+                              f"{gap1:.3g} a, contracting by {contraction:.3g}, and the updates sum to a surface "
+                              f"through the wall (Aitken estimate {limit_gap:.3g} a)")
+    return contraction
+
+
 def iterate_shape(model, state, tolerance, max_iterations):
     """Fixed point u = Ca K(R^T f(c, R, u)) at fixed (c, R).  Returns the converged state,
     its rates and the contraction factor |du_k+1| / |du_k| of the last iterations."""
@@ -229,8 +260,9 @@ def iterate_shape(model, state, tolerance, max_iterations):
         change = np.linalg.norm(u - state.displacement)
         if last is not None and last > 0:
             contraction = change / last
-            if contraction >= 1.0:
-                raise StepFailure(f"fixed point of the shape update diverges (contraction {contraction:.3g} >= 1)")
+            if contraction >= model.scene.time.contraction_limit:
+                mesh = rates.mesh
+                raise StepFailure(contraction_failure(model, contraction, mesh.min_height if model.wall else np.nan))
         state = replace(state, displacement=u)
         rates = model.rates(state)
         last = change
@@ -287,6 +319,7 @@ def simulate(scene, progress=None, save_shapes=0):
     contraction = np.nan
     imbalance = 0.0
     rates = None
+    lagged = bool(model.ca) and not ts.fixed_point_iterations
     for k in range(n_steps + 1):
         try:
             if rates is None:
@@ -300,6 +333,17 @@ def simulate(scene, progress=None, save_shapes=0):
                     f"volume changed by {100 * (volume / model.volume0 - 1):.3g}% "
                     f"(time.volume_tolerance = {100 * ts.volume_tolerance:g}%)"
                 )
+            gap = mesh.min_height if model.wall else np.nan
+            unresolved = model.wall and model.unresolved_gap(mesh)
+            if unresolved:
+                raise StepFailure(f"the particle closed on the wall: {unresolved}")
+            # the lagged update measures how fast it contracts: once, and every step near the wall
+            if lagged and k < n_steps and (k == 0 or gap < ts.contraction_gap):
+                contraction = measure_contraction(model, state, rates)
+                if contraction >= ts.contraction_limit:
+                    raise StepFailure(contraction_failure(model, contraction, gap))
+            elif lagged:
+                contraction = np.nan
         except StepFailure as exc:
             status, reason = "failed", f"t = {state.time:.4g}: {exc}"
             break
@@ -312,7 +356,7 @@ def simulate(scene, progress=None, save_shapes=0):
                 ("time", state.time), ("centroid", state.centroid), ("velocity", rates.velocity),
                 ("angular_velocity", rates.angular_velocity), ("inclination", theta_prev),
                 ("taylor_deformation", D), ("volume", volume), ("material_angle", mat_prev),
-                ("gap", mesh.min_height if model.wall else np.nan), ("contraction", contraction),
+                ("gap", gap), ("contraction", contraction),
                 ("traction_imbalance", imbalance),
                 ("max_strain", max_edge_strain(model.body, state.displacement) if model.ca else 0.0),
             ):

@@ -117,6 +117,8 @@ class TimeSettings:
     scheme: str = "ab2"
     fixed_point_iterations: int = 0  # 0: the paper's lagged shape update
     fixed_point_tolerance: float = 1e-6
+    contraction_limit: float = 1.0  # a shape update contracting slower than this stops the run
+    contraction_gap: float = 1.0  # below this wall gap (a) the lagged update measures its contraction every step
     volume_tolerance: float = 0.1  # |V / V0 - 1| beyond this stops the run (a blow-up guard: a
     # compressible particle changes volume physically, by (1 - 2 nu) / E int X.t dS to first order)
     record_every: int = 1
@@ -129,6 +131,8 @@ class TimeSettings:
         _choice("time.scheme", self.scheme, tuple(SCHEMES))
         _number("time.fixed_point_iterations", self.fixed_point_iterations, 0, 100, integer=True)
         _number("time.fixed_point_tolerance", self.fixed_point_tolerance, 0.0, 1.0, lo_open=True)
+        _number("time.contraction_limit", self.contraction_limit, 0.0, 1.0, lo_open=True)
+        _number("time.contraction_gap", self.contraction_gap, 0.0, 1e3)
         _number("time.volume_tolerance", self.volume_tolerance, 0.0, 1.0, lo_open=True)
         _number("time.record_every", self.record_every, 1, 10**6, integer=True)
 
@@ -186,7 +190,7 @@ class Scene:
             p.pop("poisson_ratio")
             d["mesh"].pop("elastic_order")
             d["flow"].pop("capillary_number")
-            for k in ("fixed_point_iterations", "fixed_point_tolerance"):
+            for k in ("fixed_point_iterations", "fixed_point_tolerance", "contraction_limit", "contraction_gap"):
                 d["time"].pop(k)
             d["effects"] = {"wall": self.has_wall}
         return d

@@ -31,7 +31,7 @@ VARIABLES = {
     "volume": (("time",), "a3", "particle volume"),
     "material_angle": (("time",), "degree", "material rotation: body x axis in the x-z plane, unwrapped"),
     "gap": (("time",), "a", "lowest surface point above the wall z = 0 (NaN without a wall)"),
-    "contraction": (("time",), "1", "contraction factor of the per-step shape fixed point (NaN: lagged update)"),
+    "contraction": (("time",), "1", "contraction factor of the shape update (NaN: not measured at this step)"),
     "traction_imbalance": (("time",), "1", "relative net force/torque removed from the traction before the elastic solve"),
     "max_strain": (("time",), "1", "largest relative length change of an element edge (elastic displacement)"),
 }

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bemsweep.classify import classify_regime
+from bemsweep.classify import classify_regime, period_means
 from bemsweep.dynamics import ParticleModel, rotation_matrix, simulate
 from bemsweep.errors import InputError
 from bemsweep.fluid import RigidBodySolver
@@ -142,3 +142,88 @@ def test_soft_particles_report_their_strain_and_warn_beyond_the_limit():
     assert soft.attrs["max_strain"] / stiff.attrs["max_strain"] > 8  # linear in Ca
     assert "particle.strain_limit" in soft.attrs["warning"] and "warning" not in stiff.attrs
     assert soft.max_strain.values[0] == 0.0
+
+
+# ------------------------------------------------------------------ near-incompressible
+@pytest.mark.parametrize("shape", ["sphere", "prolate"])
+def test_near_incompressible_results_are_continuous_in_nu(shape):
+    """nu = 0.45, 0.49, 0.499: the Kelvin operator's 1/(1 - 2 nu) terms must not lock.
+    D, theta and the volume move linearly in nu (measured ratio of the two changes 0.22,
+    the ratio of the nu steps 0.009 / 0.04 = 0.225); a sphere's volume change tends to -D^2."""
+    out = {}
+    for nu in (0.45, 0.49, 0.499):
+        sc = scene_from_dict({"particle": {"shape": shape, "aspect_ratio": 0.8, "poisson_ratio": nu},
+                              "flow": {"capillary_number": 0.05}, "mesh": {"level": 1},
+                              "time": {"t_end": 3.0, "dt": 0.1}})
+        tr = run(sc)
+        assert tr.attrs["status"] == "completed"
+        out[nu] = np.stack([tr.taylor_deformation.values, tr.inclination.values, tr.volume.values / tr.volume.values[0]])
+    near, far = np.abs(out[0.499] - out[0.49]).max(axis=1), np.abs(out[0.49] - out[0.45]).max(axis=1)
+    assert np.all(near < 0.35 * far)
+    if shape == "sphere":
+        D, V = out[0.499][0, -1], out[0.499][2, -1]
+        assert abs(D / (1.25 * 0.05) - 1) < 0.02 and abs((V - 1) + D**2) < 0.05 * D**2
+
+
+# ------------------------------------------------------------------ long runs
+def long_run(ca, level, dt):
+    sc = scene_from_dict({"particle": {"shape": "prolate", "aspect_ratio": 0.5}, "flow": {"capillary_number": ca},
+                          "wall": {"height": 3.0}, "mesh": {"level": level}, "time": {"t_end": 170.0, "dt": dt}})
+    tr = run(sc)
+    assert tr.attrs["status"] == "completed", tr.attrs["reason"]  # every step validated: no inverted element
+    c = classify_regime(tr)
+    assert c.regime == "tumbling" and c.periods_observed >= 15
+    volumes, _ = period_means(tr.time.values, tr.volume.values / tr.volume.values[0], c.period, 2 * c.period)
+    assert len(volumes) >= 18  # 20 periods, the first two dropped
+    return c, volumes
+
+
+def test_rigid_prolate_tumbles_20_periods_near_the_wall_without_drift():
+    c, volumes = long_run(0.0, 1, 0.1)
+    # a rigid body's orbit is reversible: no net drift (measured 1.1e-6 gammadot a)
+    assert abs(c.height_drift) < 1e-5 and np.ptp(volumes) < 1e-12
+
+
+def test_soft_prolate_20_periods_drift_converges_in_dt_and_mesh():
+    """Ca = 0.05, h = 3: the paper's split moves the deformed body as a rigid one of its
+    shape, and it drifts toward the wall (physics.md section 1).  Measured drift
+    -1.55e-3 gammadot a at level 1 / dt 0.1, within 2% at dt 0.05 and at level 2;
+    period-averaged volume constant to 2e-5 (the volume within a period swings 2.5%)."""
+    runs = {key: long_run(0.05, *key) for key in ((1, 0.1), (1, 0.05), (2, 0.1))}
+    drift = {key: c.height_drift for key, (c, _) in runs.items()}
+    ref = drift[1, 0.1]
+    assert -3e-3 < ref < -1e-3
+    assert abs(drift[1, 0.05] / ref - 1) < 0.05 and abs(drift[2, 0.1] / ref - 1) < 0.05
+    for _, volumes in runs.values():
+        assert np.ptp(volumes) < 1e-3
+
+
+# ------------------------------------------------------------------ closing gaps, stiff steps
+def test_closing_gap_under_the_lagged_update_stops_with_its_reason():
+    """A soft sphere at gap 0.5: the gap traction pulls the surface in, the contraction
+    of the shape update (measured every step near the wall) grows 0.36 -> 0.63 -> 0.75,
+    and the run stops before an update puts the surface through the wall."""
+    sc = scene_from_dict({"flow": {"capillary_number": 0.2}, "wall": {"height": 1.5}, "mesh": {"level": 2},
+                          "time": {"t_end": 0.5, "dt": 0.05}})
+    tr = run(sc)
+    assert tr.attrs["status"] == "failed" and "closes the gap" in tr.attrs["reason"]
+    contraction, gap = tr.contraction.values, tr.gap.values
+    assert np.all(np.isfinite(contraction)) and np.all(np.diff(contraction) > 0)
+    assert np.all(np.diff(gap) < 0) and gap[-1] > 0.1  # the last shape kept is a valid one
+    assert np.all(np.abs(tr.volume.values / tr.volume.values[0] - 1) < sc.time.volume_tolerance)
+
+
+def test_lagged_update_names_the_largest_contracting_ca():
+    """The shape update's contraction grows in proportion to Ca: past the limit the run
+    stops and names the Ca that would contract, and that Ca does."""
+    def scene(ca):
+        return scene_from_dict({"flow": {"capillary_number": ca}, "wall": {"height": 2.0}, "mesh": {"level": 1},
+                                "time": {"t_end": 0.5, "dt": 0.05, "contraction_limit": 0.07, "contraction_gap": 10.0}})
+    tr = run(scene(0.1))  # measured contraction 0.055 ... 0.087
+    assert tr.attrs["status"] == "failed"
+    reason = tr.attrs["reason"]
+    assert "time.contraction_limit = 0.07" in reason
+    ca_ok = float(reason.split("flow.capillary_number <= ")[1].split()[0])
+    assert 0.05 < ca_ok < 0.1
+    ok = run(scene(0.7 * ca_ok))
+    assert ok.attrs["status"] == "completed" and np.nanmax(ok.contraction.values) < 0.07
