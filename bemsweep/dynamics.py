@@ -29,13 +29,16 @@ from bemsweep.operators import element_type
 SCHEMES = {}
 
 
-def register_scheme(name, order):
+def register_scheme(name, order, lagged_contraction=1.0):
     """Add a time-stepper ``step(model, state, rates, dt, previous) -> (state, imbalance)``:
     ``rates`` are those of ``state``, ``previous`` those of the step before (or None),
-    ``imbalance`` the relative traction imbalance its elastic solve removed."""
+    ``imbalance`` the relative traction imbalance its elastic solve removed.
+    ``lagged_contraction``: the largest contraction of the shape update u -> F(u) for
+    which the scheme's lagged shape update stays stable."""
 
     def deco(fun):
         fun.order = order
+        fun.lagged_contraction = lagged_contraction
         SCHEMES[name] = fun
         return fun
 
@@ -189,9 +192,10 @@ def euler(model, state, rates, dt, previous):
     return model.move(state, rates.velocity, rates.angular_velocity, dt, u), imbalance
 
 
-@register_scheme("ab2", order=2)
+@register_scheme("ab2", order=2, lagged_contraction=1.0 / 3.0)
 def ab2(model, state, rates, dt, previous):
-    """Adams-Bashforth 2 on (c, R); the first step is Euler."""
+    """Adams-Bashforth 2 on (c, R); the first step is Euler.  The extrapolated traction
+    makes the shape error obey e+ = 2 J e - J e-: an eigenvalue -1/3 of J gives a root -1."""
     if previous is None:
         return euler(model, state, rates, dt, None)
     U = 1.5 * rates.velocity - 0.5 * previous.velocity
@@ -215,14 +219,28 @@ def rk2(model, state, rates, dt, previous):
     return model.move(state, U, W, dt, u), imbalance
 
 
+def contraction_limit(scene):
+    """The contraction beyond which the run stops: the user's limit, or less where the
+    lagged update of the time scheme needs it."""
+    ts = scene.time
+    bound = SCHEMES[ts.scheme].lagged_contraction if not ts.fixed_point_iterations else 1.0
+    return min(ts.contraction_limit, bound)
+
+
 def contraction_failure(model, contraction, gap):
     """The reason a shape update that stops contracting ends the run; it names the
     largest Ca that would contract (the contraction grows in proportion to Ca)."""
-    limit = model.scene.time.contraction_limit
+    ts = model.scene.time
+    limit = contraction_limit(model.scene)
+    if limit < ts.contraction_limit:
+        why = (f"time.scheme = {ts.scheme} keeps the lagged shape update stable only below {limit:.3g}; "
+               f"euler and rk2 up to 1")
+    else:
+        why = f"time.contraction_limit = {limit:g}"
     where = (f" at the wall gap {gap:.3g} a (the traction in the gap pulls the surface in faster than "
              f"elasticity resists)" if np.isfinite(gap) else "")
-    return (f"the shape update stops contracting (contraction {contraction:.3g} >= time.contraction_limit = "
-            f"{limit:g}){where}; flow.capillary_number <= {model.ca * limit / contraction:.3g} would contract here")
+    return (f"the shape update stops contracting (contraction {contraction:.3g} >= {limit:.3g}: {why}){where}; "
+            f"flow.capillary_number <= {model.ca * limit / contraction:.3g} would contract here")
 
 
 def measure_contraction(model, state, rates):
@@ -260,7 +278,7 @@ def iterate_shape(model, state, tolerance, max_iterations):
         change = np.linalg.norm(u - state.displacement)
         if last is not None and last > 0:
             contraction = change / last
-            if contraction >= model.scene.time.contraction_limit:
+            if contraction >= contraction_limit(model.scene):
                 mesh = rates.mesh
                 raise StepFailure(contraction_failure(model, contraction, mesh.min_height if model.wall else np.nan))
         state = replace(state, displacement=u)
@@ -320,6 +338,7 @@ def simulate(scene, progress=None, save_shapes=0):
     imbalance = 0.0
     rates = None
     lagged = bool(model.ca) and not ts.fixed_point_iterations
+    limit = contraction_limit(scene)
     for k in range(n_steps + 1):
         try:
             if rates is None:
@@ -337,10 +356,12 @@ def simulate(scene, progress=None, save_shapes=0):
             unresolved = model.wall and model.unresolved_gap(mesh)
             if unresolved:
                 raise StepFailure(f"the particle closed on the wall: {unresolved}")
-            # the lagged update measures how fast it contracts: once, and every step near the wall
-            if lagged and k < n_steps and (k == 0 or gap < ts.contraction_gap):
+            # the lagged update measures how fast it contracts: at the start, every
+            # time.contraction_every steps, and every step near the wall
+            periodic = k % ts.contraction_every == 0 if ts.contraction_every else k == 0
+            if lagged and k < n_steps and (periodic or gap < ts.contraction_gap):
                 contraction = measure_contraction(model, state, rates)
-                if contraction >= ts.contraction_limit:
+                if contraction >= limit:
                     raise StepFailure(contraction_failure(model, contraction, gap))
             elif lagged:
                 contraction = np.nan

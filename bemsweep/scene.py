@@ -119,6 +119,7 @@ class TimeSettings:
     fixed_point_tolerance: float = 1e-6
     contraction_limit: float = 1.0  # a shape update contracting slower than this stops the run
     contraction_gap: float = 1.0  # below this wall gap (a) the lagged update measures its contraction every step
+    contraction_every: int = 10  # elsewhere every this many steps (0: at the start only); one more solve each
     volume_tolerance: float = 0.1  # |V / V0 - 1| beyond this stops the run (a blow-up guard: a
     # compressible particle changes volume physically, by (1 - 2 nu) / E int X.t dS to first order)
     record_every: int = 1
@@ -133,6 +134,7 @@ class TimeSettings:
         _number("time.fixed_point_tolerance", self.fixed_point_tolerance, 0.0, 1.0, lo_open=True)
         _number("time.contraction_limit", self.contraction_limit, 0.0, 1.0, lo_open=True)
         _number("time.contraction_gap", self.contraction_gap, 0.0, 1e3)
+        _number("time.contraction_every", self.contraction_every, 0, 10**6, integer=True)
         _number("time.volume_tolerance", self.volume_tolerance, 0.0, 1.0, lo_open=True)
         _number("time.record_every", self.record_every, 1, 10**6, integer=True)
 
@@ -190,7 +192,8 @@ class Scene:
             p.pop("poisson_ratio")
             d["mesh"].pop("elastic_order")
             d["flow"].pop("capillary_number")
-            for k in ("fixed_point_iterations", "fixed_point_tolerance", "contraction_limit", "contraction_gap"):
+            for k in ("fixed_point_iterations", "fixed_point_tolerance", "contraction_limit", "contraction_gap",
+                      "contraction_every"):
                 d["time"].pop(k)
             d["effects"] = {"wall": self.has_wall}
         return d

@@ -140,7 +140,8 @@ def test_a_run_that_stops_is_kept_and_not_classified():
         ({"flow": {"capillary_number": 0.0}}, {"single_layer": 1}, ("single_layer+image", "kelvin_traction")),
         ({"flow": {"capillary_number": 0.1}, "wall": {"height": 3.0}, "effects": {"elasticity": False}},
          {"single_layer+image": 5}, ("single_layer", "kelvin_traction", "coulomb")),
-        ({"flow": {"capillary_number": 0.05}}, {"kelvin_traction": 1, "single_layer": 6}, ("single_layer+image",)),
+        # 5 steps + the lagged update's contraction measured at the start
+        ({"flow": {"capillary_number": 0.05}}, {"kelvin_traction": 1, "single_layer": 7}, ("single_layer+image",)),
         ({"flow": {"capillary_number": 0.05}, "wall": {"height": 3.0}, "effects": {"wall": False}},
          {"kelvin_traction": 1}, ("single_layer+image",)),
     ],

@@ -200,16 +200,17 @@ def test_soft_prolate_20_periods_drift_converges_in_dt_and_mesh():
 
 # ------------------------------------------------------------------ closing gaps, stiff steps
 def test_closing_gap_under_the_lagged_update_stops_with_its_reason():
-    """A soft sphere at gap 0.5: the gap traction pulls the surface in, the contraction
-    of the shape update (measured every step near the wall) grows 0.36 -> 0.63 -> 0.75,
-    and the run stops before an update puts the surface through the wall."""
+    """A soft sphere at gap 0.5: the gap traction pulls the surface in (gap 0.5 -> 0.26),
+    the contraction of the shape update (measured every step near the wall) climbs to
+    0.97, and the run stops before the updates put the surface through the wall."""
     sc = scene_from_dict({"flow": {"capillary_number": 0.2}, "wall": {"height": 1.5}, "mesh": {"level": 2},
-                          "time": {"t_end": 0.5, "dt": 0.05}})
+                          "time": {"t_end": 0.5, "dt": 0.05, "scheme": "euler"}})  # ab2 stops at once (> 1/3)
     tr = run(sc)
     assert tr.attrs["status"] == "failed" and "closes the gap" in tr.attrs["reason"]
     contraction, gap = tr.contraction.values, tr.gap.values
-    assert np.all(np.isfinite(contraction)) and np.all(np.diff(contraction) > 0)
-    assert np.all(np.diff(gap) < 0) and gap[-1] > 0.1  # the last shape kept is a valid one
+    assert np.all(np.isfinite(contraction))  # reported every step near the wall
+    assert contraction[0] < 0.4 and contraction.max() > 0.9  # measured 0.36 ... 0.94, then 0.97 stops it
+    assert gap.min() > 0.2  # the last shape kept is a valid one
     assert np.all(np.abs(tr.volume.values / tr.volume.values[0] - 1) < sc.time.volume_tolerance)
 
 
@@ -227,3 +228,22 @@ def test_lagged_update_names_the_largest_contracting_ca():
     assert 0.05 < ca_ok < 0.1
     ok = run(scene(0.7 * ca_ok))
     assert ok.attrs["status"] == "completed" and np.nanmax(ok.contraction.values) < 0.07
+
+
+def test_ab2_lagged_update_is_refused_where_it_turns_unstable():
+    """Sphere, Ca = 0.2: AB2's extrapolated traction drives the shape error by
+    e+ = 2 J e - J e-, unstable once J has an eigenvalue below -1/3.  It grew into a 15%
+    volume blow-up before; now the run stops with the scheme named, while Euler's lagged
+    update (stable to 1) runs through with contraction 0.09-0.14, D = (5/4) Ca."""
+    def scene(scheme):
+        return scene_from_dict({"flow": {"capillary_number": 0.2}, "mesh": {"level": 1},
+                                "time": {"t_end": 5.0, "dt": 0.05, "scheme": scheme, "volume_tolerance": 0.9}})
+    ab2 = run(scene("ab2"))
+    assert ab2.attrs["status"] == "failed" and "time.scheme = ab2" in ab2.attrs["reason"]
+    assert np.all(np.abs(ab2.volume.values / ab2.volume.values[0] - 1) < 0.07)  # stopped before the blow-up
+    euler = run(scene("euler"))
+    assert euler.attrs["status"] == "completed"
+    assert np.nanmax(euler.contraction.values) < 1 / 3
+    D = euler.taylor_deformation.values[-1]
+    assert abs(D / (1.25 * 0.2) - 1) < 0.05
+    assert abs(euler.volume.values[-1] / euler.volume.values[0] - 1) < 2 * D**2  # second order (nu = 0.3)
