@@ -366,7 +366,7 @@ def simulate(scene, progress=None, save_shapes=0):
             elif lagged:
                 contraction = np.nan
         except StepFailure as exc:
-            status, reason = "failed", f"t = {state.time:.4g}: {exc}"
+            status, reason = "failed", f"t = {state.time:.4g}: {exc}{_strain_note(model, rec)}"
             break
         # unwrap every step, so that sparse records cannot miss a half turn
         D, theta = taylor_deformation(mesh)
@@ -400,6 +400,15 @@ def simulate(scene, progress=None, save_shapes=0):
                 rates = None
             state = new_state
         except StepFailure as exc:
-            status, reason = "failed", f"t = {state.time + ts.dt:.4g}: {exc}"
+            status, reason = "failed", f"t = {state.time + ts.dt:.4g}: {exc}{_strain_note(model, rec)}"
             break
     return rec, status, reason, shapes
+
+
+def _strain_note(model, rec):
+    """Context for a failed elastic run: how far past small strain it had gone."""
+    if not model.ca or not rec.max_strain:
+        return ""
+    strain = max(float(s) for s in rec.max_strain)
+    limit = model.scene.particle.strain_limit
+    return f" (max edge strain so far {strain:.2g}{'' if strain <= limit else f', past particle.strain_limit = {limit:g}'})"

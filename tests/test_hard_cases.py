@@ -144,6 +144,17 @@ def test_soft_particles_report_their_strain_and_warn_beyond_the_limit():
     assert soft.max_strain.values[0] == 0.0
 
 
+def test_soft_sphere_at_ca_05_warns_and_stops_with_its_strain_named():
+    """Ca = 0.5: D = 0.58, dV/V = -26% (the linear model), edge strain 0.87 when an
+    element turns inside out; the run stops saying so, the warning is in the file."""
+    sc = scene_from_dict({"flow": {"capillary_number": 0.5}, "mesh": {"level": 1},
+                          "time": {"t_end": 3.0, "dt": 0.1, "scheme": "euler", "volume_tolerance": 0.5}})
+    tr = run(sc)
+    assert tr.attrs["status"] == "failed" and "inverted" in tr.attrs["reason"]
+    assert "past particle.strain_limit = 0.1" in tr.attrs["reason"] and "particle.strain_limit" in tr.attrs["warning"]
+    assert tr.attrs["max_strain"] > 0.5 and tr.taylor_deformation.values[-1] > 0.4
+
+
 # ------------------------------------------------------------------ near-incompressible
 @pytest.mark.parametrize("shape", ["sphere", "prolate"])
 def test_near_incompressible_results_are_continuous_in_nu(shape):
