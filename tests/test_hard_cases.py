@@ -110,6 +110,18 @@ def test_translation_along_the_wall_changes_nothing(rotvec, h, dx, dy):
     np.testing.assert_allclose(W2, W, atol=1e-9)
 
 
+@settings(max_examples=4, deadline=None)
+@given(rotations, heights, st.floats(-4.0, 4.0).filter(lambda s: abs(s) > 1e-3))
+def test_motion_is_linear_in_the_shear_rate_and_reverses_with_it(rotvec, h, rate):
+    """Stokes flow is linear and instantaneous: U, Omega scale with gammadot, and a
+    reversed shear (rate < 0) reverses the rigid motion exactly."""
+    solver = RigidBodySolver(place(BODY, rotation_matrix(rotvec), h), wall=True)
+    one, scaled = solver.mobility(1.0), solver.mobility(rate)
+    np.testing.assert_allclose(scaled.velocity, rate * one.velocity, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(scaled.angular_velocity, rate * one.angular_velocity, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(scaled.traction, rate * one.traction, rtol=1e-9, atol=1e-12 * abs(rate))
+
+
 @settings(max_examples=3, deadline=None)
 @given(rotations, heights)
 def test_grand_resistance_matrix_is_symmetric(rotvec, h):
