@@ -57,6 +57,46 @@ def linear_strain(stress, shear_modulus, poisson_ratio):
     return (s - nu / (1.0 + nu) * np.trace(s) * np.eye(3)) / (2.0 * shear_modulus)
 
 
+# ------------------------------------------------------------ shared collocation helpers
+def rigid_translation_diagonal(A, row_sum):
+    """Set the diagonal 3x3 blocks of a square collocation matrix (3n, 3n) in place so
+    that every block row sums to ``row_sum`` (3, 3): the rigid-body trick.  A constant
+    field is then mapped exactly to ``row_sum`` times itself, which fixes the strongly
+    singular (principal-value) self term without integrating it."""
+    n = A.shape[0] // 3
+    blocks = A.reshape(n, 3, n, 3)
+    idx = np.arange(n)
+    blocks[idx, :, idx, :] = 0.0
+    blocks[idx, :, idx, :] = np.asarray(row_sum, dtype=float) - blocks.sum(axis=2)
+    return A
+
+
+def rigid_modes(points, center):
+    """(3n, 6) nodal fields of the six rigid motions at (n, 3) points: the translations
+    e_k and the rotations e_k x (x - center)."""
+    r = np.asarray(points, dtype=float) - center
+    n = len(r)
+    return np.hstack([np.tile(np.eye(3), (n, 1)), -cross_matrix(r).reshape(3 * n, 3)])
+
+
+def remove_rigid_part(field, functionals, modes):
+    """Split a flat field (3n,) or (3n, k) into ``modes @ coef`` and a rest with
+    ``functionals @ rest = 0``; returns (coef, rest).  ``functionals`` (6, 3n) are the
+    rigid functionals (int f dS, int r x f dS) of the field's discretisation."""
+    coef = np.linalg.solve(functionals @ modes, functionals @ field)
+    return coef, field - modes @ coef
+
+
+def _bordered(M, C, sign):
+    """[[M, sign C^T], [C, 0]]: M with the six rigid constraints and their multipliers."""
+    n3 = M.shape[0]
+    A = np.zeros((n3 + 6, n3 + 6))
+    A[:n3, :n3] = M
+    A[:n3, n3:] = sign * C.T
+    A[n3:, :n3] = C
+    return A
+
+
 @dataclass(frozen=True)
 class Imbalance:
     """Net force and torque removed from a traction before the elastic solve."""
@@ -101,12 +141,9 @@ class ElasticCompliance:
         d = self.disc
         nu = self.poisson_ratio
         n = d.ndof
-        H = d.assemble("kelvin_traction", params=(nu,))
-        blocks = H.reshape(n, 3, n, 3)
+        # c + PV int T = 0 for a rigid translation
+        H = rigid_translation_diagonal(d.assemble("kelvin_traction", params=(nu,)), np.zeros((3, 3)))
         idx = np.arange(n)
-        blocks[idx, :, idx, :] = 0.0
-        # c + PV int T = 0 for a rigid translation: the diagonal block is minus the rest
-        blocks[idx, :, idx, :] = -blocks.sum(axis=2)
         S = d.assemble("single_layer")
         normals = d.target_normals
         flux = (S @ normals.reshape(-1)).reshape(n, 3)  # discrete int G_stokes . n, exactly 0 in theory
@@ -122,13 +159,8 @@ class ElasticCompliance:
         by int u = 0, int r x u = 0; the multipliers absorb what H cannot reach.  H is
         dropped once factorised, so a particle keeps two dense matrices, not three."""
         H, G = self.assemble()
-        C = self._rigid
-        n3 = H.shape[0]
-        A = np.zeros((n3 + 6, n3 + 6))
-        A[:n3, :n3] = H
+        A = _bordered(H, self._rigid, 1.0)
         del H
-        A[:n3, n3:] = C.T
-        A[n3:, :n3] = C
         return sla.lu_factor(A, overwrite_a=True, check_finite=False), G
 
     def solve(self, traction):
@@ -152,24 +184,25 @@ class ElasticCompliance:
         raise ValueError(f"traction has {len(t)} rows; the mesh has {m.n_elements} elements, "
                          f"{m.n_vertices} corners, {len(m.nodes)} nodes")
 
+    @property
+    def constraints(self):
+        """Rows C (6, 3 ndof) of the gauge: C u = (int u dS, int (X - center) x u dS) = 0 for
+        every displacement this compliance returns, and C t = 0 for a balanced traction."""
+        return self._rigid
+
     @cached_property
     def _rigid_modes(self):
-        """Rigid-mode traction fields (3n, 6): uniform e_k and rotational e_k x r at the
-        nodes, and the LU of their 6x6 loads C @ modes."""
-        r = self.disc.targets - self.center
-        n = len(r)
-        modes = np.hstack([np.tile(np.eye(3), (n, 1)), -cross_matrix(r).reshape(3 * n, 3)])
-        return modes, sla.lu_factor(self._rigid @ modes)
+        """Rigid-mode fields (3n, 6) at the reference dofs: uniform e_k and rotational e_k x r."""
+        return rigid_modes(self.disc.targets, self.center)
 
     def balance(self, traction):
         """Remove the net force and torque of a (n, 3) body-frame traction by subtracting
         a rigid-mode traction field (smooth: no node is singled out, unlike a correction
         weighted by nodal integrals, which vanish at the corners of six-node elements);
         returns (traction, Imbalance)."""
-        modes, lu = self._rigid_modes
         t = np.asarray(traction, dtype=float).reshape(-1)
         load = self._rigid @ t
-        t_bal = t - modes @ sla.lu_solve(lu, load)
+        _, t_bal = remove_rigid_part(t, self._rigid, self._rigid_modes)
         return t_bal.reshape(-1, 3), Imbalance(load[:3].copy(), load[3:].copy())
 
     def displacement(self, traction, shear_modulus=1.0, rotation=None):
@@ -191,6 +224,38 @@ class ElasticCompliance:
             u = u @ rotation.T
             imb = Imbalance(rotation @ imb.force, rotation @ imb.torque)
         return u, imb
+
+
+    @cached_property
+    def traction_operator(self):
+        """Matrix (3 ndof, 3 ndof), G = 1: the balanced traction t = A u at the dofs that
+        produces a constrained displacement u (C u = 0), the inverse of :meth:`solve` on
+        that subspace.  From H u + C^T lam = G t, C u = 0, C t = 0: t solves the bordered
+        system [[G, -C^T], [C, 0]] [t; lam] = [H u; 0].  Built once per body, from its own
+        assembly, so that a compliance used only for displacements keeps two matrices."""
+        H, G = self.assemble()
+        B = _bordered(G, self._rigid, -1.0)
+        del G
+        n3 = H.shape[0]
+        rhs = np.zeros((n3 + 6, n3))
+        rhs[:n3] = H
+        del H
+        return sla.solve(B, rhs, overwrite_a=True, overwrite_b=True, check_finite=False)[:n3]
+
+    def traction(self, displacement, shear_modulus=1.0, rotation=None):
+        """Balanced traction (Nn, 3) at every mesh node that produces ``displacement``
+        (given at every node or at the dofs): the inverse of :meth:`displacement`.  Its
+        rigid part is removed first (the gauge C u = 0; a rigid motion needs no load).
+        Frames as in :meth:`displacement`.  Units: traction in those of ``shear_modulus``
+        times displacement / length."""
+        u = self._at_dofs(np.asarray(displacement, dtype=float))
+        if rotation is not None:
+            u = u @ rotation
+        _, u = remove_rigid_part(u.reshape(-1), self._rigid, self._rigid_modes)
+        t = (self.traction_operator @ u).reshape(-1, 3) * shear_modulus
+        if self.disc.order == 1:
+            t = self.mesh.edge_interpolate(t)
+        return t if rotation is None else t @ rotation.T
 
 
 def elastic_compliance(mesh, poisson_ratio, quadrature=None, order=2):

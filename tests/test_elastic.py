@@ -174,3 +174,28 @@ def test_volume_change_obeys_bettis_reciprocal_theorem(nu):
     E = 2 * 1.5 * (1 + nu)
     assert abs(xt) > 0.5
     assert dV == pytest.approx((1 - 2 * nu) / E * xt, rel=1e-2)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_traction_is_the_inverse_of_displacement_on_the_balanced_subspace(order):
+    ec = elastic_compliance(spheroid("prolate", 0.6, 1), 0.3, order=order)
+    t = np.random.default_rng(5).normal(size=ec.mesh.nodes.shape)
+    R = inclination_rotation(25.0)
+    u, _ = ec.displacement(t, shear_modulus=2.0, rotation=R)
+    t_bal, _ = ec.balance(ec._at_dofs(t @ R))
+    back = ec.traction(u, shear_modulus=2.0, rotation=R)
+    np.testing.assert_allclose(ec._at_dofs(back @ R), t_bal, atol=1e-10 * np.abs(t_bal).max())
+    np.testing.assert_allclose(ec.displacement(back, shear_modulus=2.0, rotation=R)[0], u, atol=1e-10 * np.abs(u).max())
+    # a rigid motion needs no load (u and the load are lab-frame here)
+    x = (ec.mesh.nodes - ec.mesh.centroid) @ R.T
+    rigid = np.array([0.1, -0.3, 0.2]) + np.cross([0.4, 0.1, -0.2], x)
+    np.testing.assert_allclose(ec.traction(u + rigid, shear_modulus=2.0, rotation=R), back, atol=1e-9 * np.abs(back).max())
+
+
+def test_traction_of_a_uniform_strain_is_the_patch_traction():
+    """u = eps.x is exact elasticity: its traction is sigma(eps).n on any shape."""
+    ec = elastic_compliance(spheroid("oblate", 0.6, 2), 0.3)
+    eps = np.array([[0.1, 0.2, 0.0], [0.2, -0.3, 0.05], [0.0, 0.05, 0.2]])
+    t = ec.traction((ec.mesh.nodes - ec.mesh.centroid) @ eps.T, shear_modulus=1.5)
+    exact = ec.mesh.node_normals @ linear_stress(eps, 1.5, 0.3)
+    assert np.abs(t - exact).max() < 2e-3 * np.abs(exact).max()
