@@ -61,17 +61,22 @@ def test_below_the_resolvable_gap_the_run_names_the_level_that_resolves_it():
 # ------------------------------------------------------------------ slender bodies
 @pytest.mark.parametrize("shape", ["prolate", "oblate"])
 def test_slender_spheroid_meshes_keep_their_quality_and_jeffery_period(shape):
-    # circumradius / (2 inradius): scaling a sphere gave 7.2 (prolate) and 2.5 -> 5.2 (oblate,
-    # growing with level); the meridian-arc map keeps 3.6 and 1.5 at every level
-    q = [element_quality(spheroid(shape, 0.2, level)).max() for level in (1, 2, 3, 4)]
-    assert max(q) < (4.0 if shape == "prolate" else 1.6) and q[-1] < 1.05 * q[1]
-    sc = scene_from_dict({"particle": {"shape": shape, "aspect_ratio": 0.2}, "mesh": {"level": 2},
-                          "time": {"t_end": 36.0, "dt": 0.05}})
-    c = classify_regime(run(sc))
-    assert c.regime == "tumbling"
-    # measured 1.5% (prolate) and 0.5% (oblate) at level 2; 0.05% and 0.01% at level 3
-    assert abs(c.period / jeffery_period(0.2) - 1) < 0.02
+    # circumradius / (2 inradius) saturates under refinement: 7.23 (prolate) and 5.39
+    # (oblate) at r = 0.2 by level 5, against 1.03 for the sphere
+    q = [element_quality(spheroid(shape, 0.2, level, curved=False)).max() for level in (3, 4, 5)]
+    assert max(q) < 7.5 and q[2] < 1.05 * q[1]
+    errors = []
+    for level in (1, 2):
+        sc = scene_from_dict({"particle": {"shape": shape, "aspect_ratio": 0.2}, "mesh": {"level": level},
+                              "time": {"t_end": 36.0, "dt": 0.05}})
+        c = classify_regime(run(sc))
+        assert c.regime == "tumbling"
+        errors.append(abs(c.period / jeffery_period(0.2) - 1))
+    # measured 0.8% / 0.05% (prolate) and 0.5% / 0.04% (oblate): mostly the time step's
+    assert errors[0] < 0.02 and errors[1] < errors[0]
 
+
+# ------------------------------------------------------------------ invariances
 BODY = ellipsoid_mesh((1.4, 1.0, 0.7), 1)
 rotations = st.lists(st.floats(-np.pi, np.pi), min_size=3, max_size=3)
 heights = st.floats(1.8, 4.0)

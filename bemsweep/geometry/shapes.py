@@ -108,38 +108,15 @@ def equal_volume_semi_axes(semi_axes):
     return s / np.cbrt(np.prod(s))
 
 
-def meridian_arc_map(semi_axes, table=4097):
-    """Map of the unit sphere onto the spheroid ``semi_axes = (a1, a2, a2)`` (symmetry
-    axis x) that keeps the fraction of meridian arc length: the polar angle psi from +x
-    goes to the spheroid point whose arc length from the tip is ``(psi / pi) L``.
-
-    Scaling the sphere by the semi-axes stretches its triangles by a1 / a2 along the
-    meridians (5 at r = 0.2, worse with refinement for oblate rims); this map keeps the
-    element quality bounded as the mesh refines.  Points land exactly on the surface.
-    """
-    a1, a2 = float(semi_axes[0]), float(semi_axes[1])
-    eta = np.linspace(0.0, np.pi, table)
-    ds = np.hypot(a1 * np.sin(eta), a2 * np.cos(eta))
-    arc = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(eta))])
-
-    def surface(p):
-        psi = np.arccos(np.clip(p[:, 0], -1.0, 1.0))
-        e = np.interp(psi / np.pi * arc[-1], arc, eta)
-        rho = np.hypot(p[:, 1], p[:, 2])
-        rho = np.where(rho > 0.0, rho, 1.0)
-        return np.column_stack([a1 * np.cos(e), a2 * np.sin(e) * p[:, 1] / rho, a2 * np.sin(e) * p[:, 2] / rho])
-
-    return surface
-
-
 def ellipsoid_mesh(semi_axes, level, curved=True):
     """Ellipsoid ``sum (x_i / s_i)^2 = 1`` in the body frame, rescaled to unit volume.
-    A spheroid (s_2 = s_3 != s_1) is meshed by :func:`meridian_arc_map`, any other
-    ellipsoid by scaling the sphere."""
+
+    The scaled sphere crowds nodes where the curvature is high (a prolate's tips, an
+    oblate's rim); its element quality stays bounded under refinement (~1.45 / r for
+    aspect ratio r).  A map that equalises element shapes was tried: at the same N it
+    lost accuracy (Jeffery period at r = 0.2, level 1: 11% against 0.8%)."""
     s = equal_volume_semi_axes(semi_axes)
     v, f = icosphere_triangles(level)
-    if s[1] == s[2] and s[0] != s[1]:
-        return six_node_mesh(v, f, meridian_arc_map(s), curved)
     return six_node_mesh(v, f, lambda p: p * s, curved)
 
 
