@@ -19,6 +19,7 @@ from functools import cached_property
 
 import numpy as np
 
+from bemsweep.deformation import DeformationModel
 from bemsweep.elastic import elastic_compliance
 from bemsweep.errors import InputError, MeshError
 from bemsweep.fluid import RigidBodySolver, shear_flow
@@ -87,8 +88,10 @@ class Rates:
 
     velocity: np.ndarray
     angular_velocity: np.ndarray
-    traction_body: np.ndarray  # R^T f at the collocation points
+    traction_body: np.ndarray | None  # R^T f at the collocation points (the paper's split)
     mesh: object  # the lab-frame surface it was solved on
+    displacement_rate: np.ndarray | None = None  # du/dt (body frame), with the deformation velocity
+    imbalance: float = 0.0  # relative traction imbalance removed, with the deformation velocity
 
 
 class StepFailure(Exception):
@@ -104,11 +107,17 @@ class ParticleModel:
         self.volume0 = self.body.volume
         self.wall = scene.has_wall
         self.ca = scene.flow.capillary_number if scene.is_elastic else 0.0
+        self.deformation_velocity = bool(self.ca) and scene.effects.deformation_velocity
 
     # ------------------------------------------------------------ pieces built once
     @cached_property
     def compliance(self):
         return elastic_compliance(self.body, self.scene.particle.poisson_ratio, order=self.scene.mesh.elastic_order)
+
+    @cached_property
+    def deformation(self):
+        """The deformation-velocity coupling; its fluid elements match the displacement's order."""
+        return DeformationModel(self.compliance, 1.0 / self.ca, wall=self.wall)
 
     @cached_property
     def body_solver(self):
@@ -166,6 +175,10 @@ class ParticleModel:
             mesh.validate(wall=self.wall, topology=False)
         except MeshError as exc:
             raise StepFailure(f"invalid surface after the update: {exc}") from None
+        if self.deformation_velocity:
+            r = self.deformation.rate(state.centroid, R, state.displacement,
+                                      fluid=self.deformation.fluid(mesh, validate=False))
+            return Rates(r.velocity, r.angular_velocity, None, mesh, r.displacement_rate, r.imbalance)
         solver = RigidBodySolver(mesh, wall=self.wall, elements=self.scene.mesh.elements, center=state.centroid,
                                  validate=False)
         m = solver.mobility()
@@ -180,6 +193,20 @@ class ParticleModel:
         scale = np.abs(traction_body).max() * self.compliance.disc.weights.sum() + 1e-300
         return u, imb.relative(scale)
 
+    def new_displacement(self, state, dt, traction_body, rate, rates):
+        """The displacement at the end of a step, and the imbalance removed: the elastic
+        response to ``traction_body`` (the paper's split), or ``u + dt * rate`` with the
+        deformation velocity."""
+        if self.deformation_velocity:
+            return state.displacement + dt * rate, rates.imbalance
+        return self.displacement(traction_body)
+
+    def largest_stable_dt(self, state):
+        """With the deformation velocity, the largest stable step of the scheme on the
+        elastic relaxation of this state (explicit in u: rates ~ G / mu)."""
+        return self.deformation.largest_stable_dt(state.centroid, state.rotation, state.displacement,
+                                                  scheme=self.scene.time.scheme)
+
     def move(self, state, velocity, angular_velocity, dt, displacement):
         return State(state.time + dt, state.centroid + dt * np.asarray(velocity),
                      rotation_matrix(dt * np.asarray(angular_velocity)) @ state.rotation, displacement)
@@ -188,8 +215,12 @@ class ParticleModel:
 # ------------------------------------------------------------ time-steppers
 @register_scheme("euler", order=1)
 def euler(model, state, rates, dt, previous):
-    u, imbalance = model.displacement(rates.traction_body)
+    u, imbalance = model.new_displacement(state, dt, rates.traction_body, rates.displacement_rate, rates)
     return model.move(state, rates.velocity, rates.angular_velocity, dt, u), imbalance
+
+
+def _blend(a, wa, b, wb):
+    return None if a is None else wa * a + wb * b
 
 
 @register_scheme("ab2", order=2, lagged_contraction=1.0 / 3.0)
@@ -202,7 +233,8 @@ def ab2(model, state, rates, dt, previous):
     W = 1.5 * rates.angular_velocity - 0.5 * previous.angular_velocity
     # the shape at t + dt wants the traction at t + dt: extrapolate the body-frame
     # traction linearly, else a rotating body's shape lags by Omega dt
-    u, imbalance = model.displacement(2.0 * rates.traction_body - previous.traction_body)
+    u, imbalance = model.new_displacement(state, dt, _blend(rates.traction_body, 2.0, previous.traction_body, -1.0),
+                                          _blend(rates.displacement_rate, 1.5, previous.displacement_rate, -0.5), rates)
     return model.move(state, U, W, dt, u), imbalance
 
 
@@ -210,12 +242,13 @@ def ab2(model, state, rates, dt, previous):
 def rk2(model, state, rates, dt, previous):
     """Heun: an Euler predictor, then the trapezoid of both rates; the displacement comes
     from the predictor's traction (the shape nearer the end of the step)."""
-    u_pred, _ = model.displacement(rates.traction_body)
+    u_pred, _ = model.new_displacement(state, dt, rates.traction_body, rates.displacement_rate, rates)
     pred = model.move(state, rates.velocity, rates.angular_velocity, dt, u_pred)
     r2 = model.rates(pred)
     U = 0.5 * (rates.velocity + r2.velocity)
     W = 0.5 * (rates.angular_velocity + r2.angular_velocity)
-    u, imbalance = model.displacement(r2.traction_body)
+    u, imbalance = model.new_displacement(state, dt, r2.traction_body,
+                                          _blend(rates.displacement_rate, 0.5, r2.displacement_rate, 0.5), r2)
     return model.move(state, U, W, dt, u), imbalance
 
 
@@ -320,6 +353,10 @@ def _unwrap(previous, angle, period):
     return angle + period * np.round((previous - angle) / period)
 
 
+#: with the deformation velocity, time.dt may use this fraction of the stable step at t = 0
+STABLE_FRACTION = 0.9
+
+
 def simulate(scene, progress=None, save_shapes=0):
     """Run one trajectory.  Returns (Record, status, reason, shapes) where ``status`` is
     "completed" or "failed" and ``shapes`` is a list of (time, lab-frame nodes)."""
@@ -337,7 +374,7 @@ def simulate(scene, progress=None, save_shapes=0):
     contraction = np.nan
     imbalance = 0.0
     rates = None
-    lagged = bool(model.ca) and not ts.fixed_point_iterations
+    lagged = bool(model.ca) and not ts.fixed_point_iterations and not model.deformation_velocity
     limit = contraction_limit(scene)
     for k in range(n_steps + 1):
         try:
@@ -345,6 +382,15 @@ def simulate(scene, progress=None, save_shapes=0):
                 rates = model.rates(state)
             if not (np.all(np.isfinite(rates.velocity)) and np.all(np.isfinite(rates.angular_velocity))):
                 raise StepFailure(f"non-finite velocity at t = {state.time:.4g}")
+            if k == 0 and model.deformation_velocity:
+                dt_max = model.largest_stable_dt(state)
+                if ts.dt > STABLE_FRACTION * dt_max:
+                    raise StepFailure(
+                        f"time.dt = {ts.dt:g} is above the largest stable step {dt_max:.3g} of time.scheme = "
+                        f"{ts.scheme} on the elastic relaxation that effects.deformation_velocity makes explicit "
+                        f"(fastest rate ~ (1 + nu) / (2 (1 - 2 nu) Ca)); allowed: time.dt <= "
+                        f"{STABLE_FRACTION * dt_max:.3g} (a {100 * (1 - STABLE_FRACTION):.0f}% margin for the "
+                        f"changing shape)")
             mesh = rates.mesh if rates.mesh is not None else model.surface(state)
             volume = mesh.volume
             if abs(volume / model.volume0 - 1.0) > ts.volume_tolerance:
@@ -393,7 +439,7 @@ def simulate(scene, progress=None, save_shapes=0):
             if not np.all(np.isfinite(new_state.displacement)):
                 raise StepFailure("non-finite displacement")
             previous = rates
-            if ts.fixed_point_iterations and model.ca:
+            if ts.fixed_point_iterations and model.ca and not model.deformation_velocity:
                 new_state, rates, contraction = iterate_shape(model, new_state, ts.fixed_point_tolerance,
                                                               ts.fixed_point_iterations)
             else:

@@ -159,11 +159,6 @@ class Scene:
     def check(self):
         for f in dataclasses.fields(self):
             getattr(self, f.name).check()
-        if self.effects.deformation_velocity:
-            # an explicit du/dt in the single-layer boundary condition is unstable and not
-            # exact (a non-rigid surface velocity needs the double layer): refuse, don't guess
-            raise InputError("effects.deformation_velocity = true: not available yet (allowed: false); "
-                             "the paper's split ignores du/dt")
         return self
 
     def to_dict(self):

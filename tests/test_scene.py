@@ -61,7 +61,7 @@ BAD = [
     ({"time": {"scheme": "rk9"}}, "time.scheme"),
     ({"mesh": {"level": 1.5}}, "mesh.level"),
     ({"effects": {"wall": "yes"}}, "effects.wall"),
-    ({"effects": {"deformation_velocity": True}, "flow": {"capillary_number": 0.1}}, "effects.deformation_velocity"),
+    ({"effects": {"deformation_velocity": 1}, "flow": {"capillary_number": 0.1}}, "effects.deformation_velocity"),
 ]
 
 
