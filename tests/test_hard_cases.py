@@ -72,7 +72,7 @@ def test_slender_spheroid_meshes_keep_their_quality_and_jeffery_period(shape):
         c = classify_regime(run(sc))
         assert c.regime == "tumbling"
         errors.append(abs(c.period / jeffery_period(0.2) - 1))
-    # measured 0.8% / 0.05% (prolate) and 0.5% / 0.04% (oblate): mostly the time step's
+    # measured 0.87% / 0.077% (prolate) and 0.51% / 0.062% (oblate); 2.9e-4 at level 3, the time step's
     assert errors[0] < 0.02 and errors[1] < errors[0]
 
 
