@@ -11,6 +11,9 @@ problem adds U, Omega as unknowns and the force- and torque-free conditions.
 
 One :class:`RigidBodySolver` per placed mesh: the operator is assembled once and each
 bordered system is LU-factorised on first use, then reused for every right-hand side.
+A time stepper whose body moves and deforms a little per step passes a
+:class:`LaggedLU` instead: the mobility system is then solved by GMRES preconditioned
+with the LU of an earlier step's system, refactorised only when GMRES slows down.
 """
 
 from dataclasses import dataclass
@@ -44,6 +47,75 @@ def shear_flow(points, shear_rate):
     return u
 
 
+def gmres(matvec, precondition, b, x0, tol, max_iterations):
+    """Right-preconditioned GMRES from x0 (no restart): (x, iterations), or (None,
+    iterations) when the residual did not reach ``tol |b|``.  Deterministic."""
+    n = len(b)
+    r0 = b - matvec(x0)
+    beta = np.linalg.norm(r0)
+    if beta <= tol * np.linalg.norm(b):
+        return x0, 0
+    V = np.empty((max_iterations + 1, n))
+    Z = np.empty((max_iterations, n))
+    H = np.zeros((max_iterations + 1, max_iterations))
+    cs = np.zeros(max_iterations)
+    sn = np.zeros(max_iterations)
+    g = np.zeros(max_iterations + 1)
+    g[0] = beta
+    V[0] = r0 / beta
+    for k in range(max_iterations):
+        Z[k] = precondition(V[k])
+        w = matvec(Z[k])
+        for j in range(k + 1):  # modified Gram-Schmidt
+            H[j, k] = V[j] @ w
+            w -= H[j, k] * V[j]
+        H[k + 1, k] = np.linalg.norm(w)
+        V[k + 1] = w / H[k + 1, k] if H[k + 1, k] > 0 else 0.0
+        for j in range(k):  # apply the earlier Givens rotations to the new column
+            H[j, k], H[j + 1, k] = cs[j] * H[j, k] + sn[j] * H[j + 1, k], -sn[j] * H[j, k] + cs[j] * H[j + 1, k]
+        r = np.hypot(H[k, k], H[k + 1, k])
+        cs[k], sn[k] = H[k, k] / r, H[k + 1, k] / r
+        H[k, k], H[k + 1, k] = r, 0.0
+        g[k], g[k + 1] = cs[k] * g[k], -sn[k] * g[k]
+        if abs(g[k + 1]) <= tol * np.linalg.norm(b):
+            y = sla.solve_triangular(H[: k + 1, : k + 1], g[: k + 1], check_finite=False)
+            return x0 + y @ Z[: k + 1], k + 1
+    return None, max_iterations
+
+
+class LaggedLU:
+    """The LU of an earlier shape's bordered mobility system, to precondition the next
+    shapes' (a time stepper's body moves and deforms a little per step).
+
+    The free-space operator turns with the body (its blocks go as Q G Q^T for a rotation
+    Q), so the LU is applied in the frame it was factorised in.  GMRES then needs a few
+    iterations to ``tol``; when it needs more than ``refactor_after``, the current
+    system is factorised and replaces the old one (only its LU arrays are kept).
+    """
+
+    def __init__(self, tol=1e-12, refactor_after=8, max_iterations=30):
+        self.tol = tol
+        self.refactor_after = refactor_after
+        self.max_iterations = max_iterations
+        self.lu = None
+        self.frame = None  # rotation (body -> lab) of the factorised system
+        self.factorisations = 0
+        self.iterations = 0  # GMRES iterations so far, all solves
+        self.last = None  # (solution, frame) of the last solve: the next initial guess
+
+    def rotated(self, x, frame_from, frame_to):
+        """A solution vector (3-vectors and a scalar) carried from one frame to another."""
+        Q = frame_to @ frame_from.T
+        y = x.copy()
+        y[:-1].reshape(-1, 3)[:] = x[:-1].reshape(-1, 3) @ Q.T
+        return y
+
+    def precondition(self, frame, v):
+        """``M_now^{-1} v`` from the old LU: rotate into the old frame, solve, rotate back."""
+        x = sla.lu_solve(self.lu, self.rotated(v, frame, self.frame), trans=1, check_finite=False)
+        return self.rotated(x, self.frame, frame)
+
+
 @dataclass(frozen=True)
 class RigidMotion:
     """Result of a mobility or resistance solve (lab frame, flow units)."""
@@ -66,7 +138,7 @@ class RigidBodySolver:
     """
 
     def __init__(self, mesh, *, wall=False, viscosity=1.0, elements=DEFAULT_ELEMENTS,
-                 quadrature=None, center=None, validate=True):
+                 quadrature=None, center=None, validate=True, lagged=None, frame=None):
         curved, order = element_type(elements)
         if curved != mesh.curved:
             raise ValueError(f"elements = {elements!r} needs a {'curved' if curved else 'flat'} mesh")
@@ -77,11 +149,23 @@ class RigidBodySolver:
         self.viscosity = float(viscosity)
         self.disc = Discretisation(mesh, order, quadrature or QuadratureOptions())
         self.center = mesh.centroid if center is None else np.asarray(center, dtype=float)
+        # a LaggedLU solves the mobility problem iteratively; frame: this body's rotation
+        self.lagged = lagged
+        self.frame = np.eye(3) if frame is None else np.asarray(frame, dtype=float)
+
+    @cached_property
+    def _operator(self):
+        """``int G^W phi_a`` (unscaled: the scale goes into each copy or product)."""
+        return self.disc.assemble("single_layer", wall=self.wall)
+
+    @property
+    def _scale(self):
+        return -1.0 / (8.0 * np.pi * self.viscosity)
 
     @cached_property
     def single_layer(self):
         """``-(1/(8 pi mu)) int G^W phi_a`` as a (3 ndof, 3 ndof) matrix."""
-        return self.disc.assemble("single_layer", wall=self.wall) * (-1.0 / (8.0 * np.pi * self.viscosity))
+        return self._operator * self._scale
 
     # ------------------------------------------------------------ functionals
     @cached_property
@@ -104,32 +188,72 @@ class RigidBodySolver:
     def _null_column(self):
         return self.disc.target_normals.reshape(-1, 1)
 
-    @cached_property
-    def mobility_lu(self):
-        S = self.single_layer
+    def _factorised(self, top, extra):
+        """LU of the bordered system: the single layer, ``top`` (3n, k) columns beside it
+        and ``extra`` (k, 3n) rows below.  Built in C order and factorised as its
+        transpose, which is Fortran-ordered in place (no transposing copy); solve with
+        ``trans=1``."""
+        S = self._operator
         n3 = S.shape[0]
+        k = top.shape[1]
+        A = np.empty((n3 + k, n3 + k))
+        np.multiply(S, self._scale, out=A[:n3, :n3])
+        A[:n3, n3:] = top
+        A[n3:, :n3] = extra
+        A[n3:, n3:] = 0.0
+        return sla.lu_factor(A.T, overwrite_a=True, check_finite=False)
+
+    def _mobility_border(self):
         F, T, Q, _ = self._functionals
         cu, co = self._rigid_columns
-        A = np.zeros((n3 + 7, n3 + 7))
-        A[:n3, :n3] = S
-        A[:n3, n3 : n3 + 3] = -cu
-        A[:n3, n3 + 3 : n3 + 6] = -co
-        A[:n3, n3 + 6 :] = self._null_column
-        A[n3 : n3 + 3, :n3] = F
-        A[n3 + 3 : n3 + 6, :n3] = T
-        A[n3 + 6 :, :n3] = Q
-        return sla.lu_factor(A, overwrite_a=True, check_finite=False)
+        return np.hstack([-cu, -co, self._null_column]), np.vstack([F, T, Q])
+
+    @cached_property
+    def mobility_lu(self):
+        """LU of the transposed bordered mobility system (see :meth:`_factorised`)."""
+        return self._factorised(*self._mobility_border())
+
+    def _mobility_matvec(self, x):
+        """The bordered mobility matrix times x, without forming it."""
+        S = self._operator
+        n3 = S.shape[0]
+        f, U, Om, lam = x[:n3], x[n3 : n3 + 3], x[n3 + 3 : n3 + 6], x[n3 + 6]
+        F, T, Q, _ = self._functionals
+        r = self.disc.targets - self.center
+        out = np.empty_like(x)
+        top = (S @ f) * self._scale + lam * self._null_column[:, 0]
+        top.reshape(-1, 3)[:] -= U + np.cross(Om, r)  # U + Omega x r at every target
+        out[:n3] = top
+        out[n3 : n3 + 3] = F @ f
+        out[n3 + 3 : n3 + 6] = T @ f
+        out[n3 + 6] = Q[0] @ f
+        return out
+
+    def _solve_mobility(self, rhs):
+        """The direct LU solve, or GMRES preconditioned by the lagged LU."""
+        lag = self.lagged
+        if lag is None:
+            return sla.lu_solve(self.mobility_lu, rhs, trans=1, check_finite=False)
+        x = None
+        if lag.lu is not None and len(lag.lu[1]) == len(rhs):
+            x0 = lag.rotated(*lag.last, self.frame) if lag.last is not None else np.zeros_like(rhs)
+            x, its = gmres(self._mobility_matvec, lambda v: lag.precondition(self.frame, v), rhs, x0, lag.tol,
+                           lag.max_iterations)
+            lag.iterations += its
+        if x is None or its > lag.refactor_after:
+            # first solve, or GMRES slowed down: this system becomes the preconditioner
+            lag.lu, lag.frame = self.mobility_lu, self.frame.copy()
+            lag.factorisations += 1
+            self.__dict__.pop("mobility_lu")  # the lagged LU owns it now
+            if x is None:
+                x = sla.lu_solve(lag.lu, rhs, trans=1, check_finite=False)
+        lag.last = (x, self.frame.copy())
+        return x
 
     @cached_property
     def resistance_lu(self):
-        S = self.single_layer
-        n3 = S.shape[0]
         _, _, Q, _ = self._functionals
-        A = np.zeros((n3 + 1, n3 + 1))
-        A[:n3, :n3] = S
-        A[:n3, n3:] = self._null_column
-        A[n3:, :n3] = Q
-        return sla.lu_factor(A, overwrite_a=True, check_finite=False)
+        return self._factorised(self._null_column, Q)
 
     @cached_property
     def _interior_pressure_row(self):
@@ -164,7 +288,7 @@ class RigidBodySolver:
         rhs[:n3] = -(self.ambient(shear_rate) if ambient is None else np.asarray(ambient, float).reshape(-1))
         rhs[n3 : n3 + 3] = -np.asarray(force, float)
         rhs[n3 + 3 : n3 + 6] = -np.asarray(torque, float)
-        x = sla.lu_solve(self.mobility_lu, rhs, check_finite=False)
+        x = self._solve_mobility(rhs)
         return self._motion(x[:n3].reshape(-1, 3), x[n3 : n3 + 3], x[n3 + 3 : n3 + 6], x[n3 + 6])
 
     def resistance(self, velocity=np.zeros(3), angular_velocity=np.zeros(3), shear_rate=0.0):
@@ -175,5 +299,5 @@ class RigidBodySolver:
         n3 = 3 * self.disc.ndof
         rhs = np.zeros(n3 + 1)
         rhs[:n3] = cu @ U + co @ Om - self.ambient(shear_rate)
-        x = sla.lu_solve(self.resistance_lu, rhs, check_finite=False)
+        x = sla.lu_solve(self.resistance_lu, rhs, trans=1, check_finite=False)
         return self._motion(x[:n3].reshape(-1, 3), U, Om, x[n3])

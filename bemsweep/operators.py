@@ -16,20 +16,22 @@ import numpy as np
 
 from bemsweep.errors import InputError
 from bemsweep.kernels import (
-    coulomb,
-    kelvin_traction,
-    single_layer,
-    single_layer_image,
-    single_layer_pressure,
-    single_layer_pressure_image,
-    stress_flux,
-    stress_flux_image,
+    coulomb_pair,
+    kelvin_traction_pair,
+    single_layer_image_pair,
+    single_layer_pair,
+    single_layer_pressure_image_pair,
+    single_layer_pressure_pair,
+    stress_flux_image_pair,
+    stress_flux_pair,
 )
 from bemsweep.quadrature import (
     QuadratureOptions,
+    basis_coefficients,
     density_basis,
+    map_coefficients,
     singular_rule,
-    map_point,
+    surface_point,
     triangle_rule,
 )
 
@@ -82,82 +84,115 @@ def element_type(name):
 
 
 @nb.njit(**_JIT)
-def evaluate_kernel(kernel, x, y, n, params, out, work):
-    """The kernel of a :func:`kernel_marker` at one pair.  Each marker type compiles its
-    own copy of this function, in which the id is a constant and the branches fold away."""
+def evaluate_pair(kernel, x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+    """The kernel of a :func:`kernel_marker` at one pair, as a row-major 9-tuple (the pair
+    form of bemsweep.kernels).  Each marker type compiles its own copy, in which the id
+    is a constant and the branches fold away."""
     kid = len(kernel) - 1
     if kid == SINGLE_LAYER:
-        single_layer(x, y, n, params, out, work)
+        return single_layer_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     elif kid == SINGLE_LAYER_IMAGE:
-        single_layer_image(x, y, n, params, out, work)
+        return single_layer_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     elif kid == STRESS_FLUX:
-        stress_flux(x, y, n, params, out, work)
+        return stress_flux_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     elif kid == STRESS_FLUX_IMAGE:
-        stress_flux_image(x, y, n, params, out, work)
+        return stress_flux_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     elif kid == COULOMB:
-        coulomb(x, y, n, params, out, work)
+        return coulomb_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     elif kid == KELVIN_TRACTION:
-        kelvin_traction(x, y, n, params, out, work)
+        return kelvin_traction_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     elif kid == PRESSURE:
-        single_layer_pressure(x, y, n, params, out, work)
+        return single_layer_pressure_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     elif kid == PRESSURE_IMAGE:
-        single_layer_pressure_image(x, y, n, params, out, work)
+        return single_layer_pressure_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
+    return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @nb.njit(**_JIT)
-def _accumulate(row, dofs, e, phi, q, c, K):
-    """row[:, dof block of local node a] += c phi[q, a] K, for the nodes of element e.
-    Indices instead of views: a view per call costs an atomic refcount pair."""
-    for a in range(dofs.shape[1]):
-        ca = c * phi[q, a]
-        col = 3 * dofs[e, a]
-        for i in range(3):
-            for j in range(3):
-                row[i, col + j] += ca * K[i, j]
+def _madd9(acc, c, k):
+    return (acc[0] + c * k[0], acc[1] + c * k[1], acc[2] + c * k[2], acc[3] + c * k[3], acc[4] + c * k[4],
+            acc[5] + c * k[5], acc[6] + c * k[6], acc[7] + c * k[7], acc[8] + c * k[8])
 
 
 @nb.njit(**_JIT)
-def _integrate_points(kernel, x, params, X, dofs, e, order, pts, wts, scale, row, buf):
-    """Add the rule (pts, wts) on element e with nodes X; ``scale`` multiplies wts."""
-    K, work, scratch, y, n, phi = buf
-    for q in range(pts.shape[0]):
-        J = map_point(X, pts[q, 0], pts[q, 1], y, n, scratch)
-        density_basis(order, pts[q, 0], pts[q, 1], phi[0])
-        evaluate_kernel(kernel, x, y, n, params, K, work)
-        _accumulate(row, dofs, e, phi, 0, scale * wts[q] * J, K)
-    return pts.shape[0]
+def _poly(B, a, u, v):
+    """The quadratic ``B[a] . (1, u, v, u^2, uv, v^2)``."""
+    return B[a, 0] + u * (B[a, 1] + B[a, 3] * u + B[a, 4] * v) + v * (B[a, 2] + B[a, 5] * v)
 
 
 @nb.njit(**_JIT)
-def _integrate_adaptive(kernel, x, params, pole, X, dofs, e, order, size, ratio, max_depth, base_pts, base_w, row, buf,
-                        stack, sub):
+def _integrate_rule(kernel, params, x, G, e, B, u, v, w, npts):
+    """``int K(x, y) phi_a(y) dS(y)`` on element e (map coefficients G) for the three
+    density functions of B (3, 6) by the rule (u, v, w)[:npts], as a 27-tuple
+    ``[9a + 3i + j]``.  Sums in scalars only, so the loop over points vectorises."""
+    z = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    s0 = z
+    s1 = z
+    s2 = z
+    for p in range(npts):
+        uu = u[p]
+        vv = v[p]
+        y0, y1, y2, m0, m1, m2 = surface_point(G, e, uu, vv)
+        J = np.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+        iJ = 1.0 / J
+        k = evaluate_pair(kernel, x[0], x[1], x[2], y0, y1, y2, m0 * iJ, m1 * iJ, m2 * iJ, params, 0.0)
+        c = w[p] * J
+        s0 = _madd9(s0, c * _poly(B, 0, uu, vv), k)
+        s1 = _madd9(s1, c * _poly(B, 1, uu, vv), k)
+        s2 = _madd9(s2, c * _poly(B, 2, uu, vv), k)
+    return s0 + s1 + s2
+
+
+@nb.njit(**_JIT)
+def _add_rule(kernel, params, x, G, e, bases, dofs, u, v, w, npts, A, r0):
+    """A[r0:r0+3, dof blocks of element e] += the rule's integrals; returns the kernel
+    evaluations.  Density functions go in groups of three (two for quadratic elements)."""
+    nloc = dofs.shape[1]
+    for g in range(bases.shape[0]):
+        s = _integrate_rule(kernel, params, x, G, e, bases[g], u, v, w, npts)
+        for a in range(min(3, nloc - 3 * g)):
+            col = 3 * dofs[e, 3 * g + a]
+            for i in range(3):
+                for j in range(3):
+                    A[r0 + i, col + j] += s[9 * a + 3 * i + j]
+    return npts * bases.shape[0]
+
+
+@nb.njit(**_JIT)
+def _add_adaptive(kernel, params, x, pole, G, e, bases, dofs, size, ratio, max_depth, base_pts, base_w, A, r0,
+                  stack, pu, pv, pw):
     """Midpoint subdivision of the reference triangle until each leaf lies ``ratio`` of
-    its size away from ``pole``; the base rule on every leaf."""
-    K, work, scratch, y, n, phi = buf
+    its size away from ``pole``; the base rule on every leaf.  Leaf points are gathered
+    in (pu, pv, pw) and integrated in batches."""
     stack[0, 0] = 0.0
     stack[0, 1] = 0.0
     stack[0, 2] = 1.0
     stack[0, 3] = 0.0
     stack[0, 4] = 0.0
     stack[0, 5] = 1.0
-    stack[0, 6] = 0.0
+    stack[0, 6] = 0.0  # depth
+    stack[0, 7] = 1.0  # 0.5 ** depth
     top = 1
+    npts = 0
     count = 0
+    nq = base_pts.shape[0]
     while top > 0:
         top -= 1
-        a0, a1, b0, b1, c0, c1, depth = stack[top]
-        cx = (a0 + b0 + c0) / 3.0
-        cy = (a1 + b1 + c1) / 3.0
-        map_point(X, cx, cy, y, n, scratch)
-        d = np.sqrt((pole[0] - y[0]) ** 2 + (pole[1] - y[1]) ** 2 + (pole[2] - y[2]) ** 2)
-        leaf_size = size * 0.5**depth
-        if d >= ratio * leaf_size or depth >= max_depth:
-            for q in range(base_pts.shape[0]):
+        a0, a1, b0, b1 = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3]
+        c0, c1, depth, h = stack[top, 4], stack[top, 5], stack[top, 6], stack[top, 7]
+        y0, y1, y2, _, _, _ = surface_point(G, e, (a0 + b0 + c0) / 3.0, (a1 + b1 + c1) / 3.0)
+        d = np.sqrt((pole[0] - y0) ** 2 + (pole[1] - y1) ** 2 + (pole[2] - y2) ** 2)
+        if d >= ratio * size * h or depth >= max_depth:
+            if npts + nq > pu.shape[0]:
+                count += _add_rule(kernel, params, x, G, e, bases, dofs, pu, pv, pw, npts, A, r0)
+                npts = 0
+            for q in range(nq):
                 s = base_pts[q, 0]
                 t = base_pts[q, 1]
-                sub[q, 0] = a0 + s * (b0 - a0) + t * (c0 - a0)
-                sub[q, 1] = a1 + s * (b1 - a1) + t * (c1 - a1)
-            count += _integrate_points(kernel, x, params, X, dofs, e, order, sub, base_w, 0.25**depth, row, buf)
+                pu[npts] = a0 + s * (b0 - a0) + t * (c0 - a0)
+                pv[npts] = a1 + s * (b1 - a1) + t * (c1 - a1)
+                pw[npts] = base_w[q] * h * h
+                npts += 1
         else:
             ab0, ab1 = 0.5 * (a0 + b0), 0.5 * (a1 + b1)
             bc0, bc1 = 0.5 * (b0 + c0), 0.5 * (b1 + c1)
@@ -172,25 +207,83 @@ def _integrate_adaptive(kernel, x, params, pole, X, dofs, e, order, size, ratio,
                 for k in range(6):
                     stack[top, k] = ch[k]
                 stack[top, 6] = depth + 1.0
+                stack[top, 7] = 0.5 * h
                 top += 1
+    if npts > 0:
+        count += _add_rule(kernel, params, x, G, e, bases, dofs, pu, pv, pw, npts, A, r0)
     return count
-
-
-@nb.njit(**_JIT)
-def _integrate_far(kernel, x, params, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n):
-    for q in range(far_pts.shape[1]):
-        for k in range(3):
-            y[k] = far_pts[e, q, k]
-            n[k] = far_nrm[e, q, k]
-        evaluate_kernel(kernel, x, y, n, params, K, work)
-        _accumulate(row, dofs, e, far_phi, q, far_w[e, q], K)
-    return far_pts.shape[1]
 
 
 @nb.njit(**_JIT)
 def _is_far(pole, c, e, limit):
     d2 = (pole[0] - c[e, 0]) ** 2 + (pole[1] - c[e, 1]) ** 2 + (pole[2] - c[e, 2]) ** 2
     return d2 >= limit * limit
+
+
+#: targets per chunk of the far field: the vector lanes of its inner loops
+LANES = 8
+NEAR, FAR, SINGULAR = 0, 1, 2  # the rule of one (element, target) pair
+
+
+@nb.njit(**_JIT)
+def _far_lanes(kernel, image_kernel, params, xs, e, far_pts, far_nrm, far_w, far_phi, mf, mi, KB, KBf, Lf):
+    """``L[a, 3i + j, t] = sum_q w_q phi_a(q) K_ij(x_t, y_q)`` (``Lf`` flat) over the far
+    rule of element e for the chunk's targets ``xs`` (3, lanes), kernel and image summed,
+    each weighted by its lane mask (1 far, 0 not).  The inner loops are the vector loops:
+    over lanes for the kernel, over a node's 9 x lanes block for the sums."""
+    image = len(image_kernel) > 0
+    lanes = mf.shape[0]  # a run-time trip count: LLVM fully unrolls a constant one and then fails to vectorise
+    block = 9 * lanes  # KBf is KB (9, lanes) flat: 2-D for the kernel loop, which vectorises only so
+    Lf[:] = 0.0
+    for q in range(far_pts.shape[1]):
+        y0, y1, y2 = far_pts[e, q, 0], far_pts[e, q, 1], far_pts[e, q, 2]
+        n0, n1, n2 = far_nrm[e, q, 0], far_nrm[e, q, 1], far_nrm[e, q, 2]
+        w = far_w[e, q]
+        for t in range(lanes):
+            k = evaluate_pair(kernel, xs[0, t], xs[1, t], xs[2, t], y0, y1, y2, n0, n1, n2, params, 1.0 - mf[t])
+            k = _madd9((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), w * mf[t], k)
+            if image:
+                g = evaluate_pair(image_kernel, xs[0, t], xs[1, t], xs[2, t], y0, y1, y2, n0, n1, n2, params,
+                                  1.0 - mi[t])
+                k = _madd9(k, w * mi[t], g)
+            KB[0, t] = k[0]
+            KB[1, t] = k[1]
+            KB[2, t] = k[2]
+            KB[3, t] = k[3]
+            KB[4, t] = k[4]
+            KB[5, t] = k[5]
+            KB[6, t] = k[6]
+            KB[7, t] = k[7]
+            KB[8, t] = k[8]
+        for a in range(far_phi.shape[1]):
+            p = far_phi[q, a]
+            base = a * block
+            for m in range(block):
+                Lf[base + m] += p * KBf[m]
+
+
+@nb.njit(**_JIT)
+def _classify(targets, t0, nl, centroids, sizes, ratio, sing_ptr, sing_elem, rule, rule_image):
+    """Rule of every (element, lane) pair of the chunk starting at target t0; lanes past
+    the last target (nl of them are real) are NEAR, which the far field masks out and the
+    near field never visits."""
+    pole = np.empty(3)
+    ne = centroids.shape[0]
+    for t in range(rule.shape[1]):
+        if t >= nl:
+            rule[:, t] = NEAR
+            rule_image[:, t] = NEAR
+            continue
+        i = t0 + t
+        for k in range(3):
+            pole[k] = targets[i, k]
+        for e in range(ne):
+            rule[e, t] = FAR if _is_far(pole, centroids, e, ratio * sizes[e]) else NEAR
+        pole[2] = -pole[2]  # the image of the target
+        for e in range(ne):
+            rule_image[e, t] = FAR if _is_far(pole, centroids, e, ratio * sizes[e]) else NEAR
+        for s in range(sing_ptr[i], sing_ptr[i + 1]):
+            rule[sing_elem[s], t] = SINGULAR
 
 
 @nb.njit(parallel=True, **_JIT)
@@ -202,56 +295,80 @@ def assemble(kernel, image_kernel, params, targets, geom, sing, far, opts):
     without a wall).
 
     Target ``i`` is singular on the elements ``sing_elem[sing_ptr[i]:sing_ptr[i+1]]``
-    at their local node ``sing_local``, where the singular rule ``sing_pts[local]`` applies.
+    at their local node ``sing_local``, where the singular rule ``sing_*[local]`` applies.
+
+    Targets go in chunks of LANES.  The far field (most pairs) is vectorised over the
+    targets of a chunk, with a per-lane mask for the pairs that are not far; the
+    singular and adaptive near rules then run per target, vectorised over their points.
     """
-    X, dofs, centroids, sizes = geom
-    sing_ptr, sing_elem, sing_local, sing_pts, sing_w = sing
+    G, dofs, centroids, sizes, bases = geom
+    sing_ptr, sing_elem, sing_local, sing_u, sing_v, sing_w, sing_n = sing
     far_pts, far_nrm, far_w, far_phi, base_pts, base_w = far
-    order, ndof, ratio, max_depth = opts
+    ndof, ratio, max_depth = opts
     nt = targets.shape[0]
-    ne = X.shape[0]
+    ne = G.shape[0]
+    nq = far_pts.shape[1]
+    nloc = dofs.shape[1]
+    wall = len(image_kernel) > 0
     A = np.zeros((3 * nt, 3 * ndof))
     evaluations = np.zeros(nt, dtype=np.int64)  # kernel calls per target, for the cost model
-    for i in nb.prange(nt):
-        x = targets[i]
-        image = np.empty(3)
-        image[0] = x[0]
-        image[1] = x[1]
-        image[2] = -x[2]
-        K = np.empty((3, 3))
-        work = np.empty((3, 3, 3))
-        y = np.empty(3)
-        n = np.empty(3)
-        buf = (K, work, np.empty((5, 6)), y, n, np.empty((1, dofs.shape[1])))
-        stack = np.empty((3 * max_depth + 2, 7))
-        sub = np.empty((base_pts.shape[0], 2))
-        row = A[3 * i : 3 * i + 3]
-        lo = sing_ptr[i]
-        hi = sing_ptr[i + 1]
-        count = 0
-        for s in range(lo, hi):
-            e = sing_elem[s]
-            loc = sing_local[s]
-            count += _integrate_points(kernel, x, params, X[e], dofs, e, order, sing_pts[loc], sing_w[loc], 1.0, row, buf)
+    for c in nb.prange((nt + LANES - 1) // LANES):
+        t0 = c * LANES
+        nl = min(LANES, nt - t0)
+        rule = np.empty((ne, LANES), dtype=np.int8)
+        rule_image = np.empty((ne, LANES), dtype=np.int8)
+        _classify(targets, t0, nl, centroids, sizes, ratio, sing_ptr, sing_elem, rule, rule_image)
+        xs = np.empty((3, LANES))
+        for t in range(LANES):
+            for k in range(3):
+                xs[k, t] = targets[t0 + min(t, nl - 1), k]
+        mf = np.empty(LANES)
+        mi = np.empty(LANES)
+        KB = np.empty((9, LANES))
+        KBf = KB.reshape(-1)
+        Lf = np.empty(9 * LANES * nloc)
         for e in range(ne):
-            limit = ratio * sizes[e]
-            singular = False
-            for s in range(lo, hi):
-                if sing_elem[s] == e:
-                    singular = True
-            if not singular:
-                if _is_far(x, centroids, e, limit):
-                    count += _integrate_far(kernel, x, params, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
-                else:
-                    count += _integrate_adaptive(kernel, x, params, x, X[e], dofs, e, order, sizes[e], ratio, max_depth,
-                                        base_pts, base_w, row, buf, stack, sub)
-            if len(image_kernel) > 0:
-                if _is_far(image, centroids, e, limit):
-                    count += _integrate_far(image_kernel, x, params, e, dofs, far_pts, far_nrm, far_w, far_phi, row, K, work, y, n)
-                else:
-                    count += _integrate_adaptive(image_kernel, x, params, image, X[e], dofs, e, order, sizes[e], ratio, max_depth,
-                                        base_pts, base_w, row, buf, stack, sub)
-        evaluations[i] = count
+            active = 0
+            for t in range(LANES):
+                mf[t] = 1.0 if rule[e, t] == FAR else 0.0
+                mi[t] = 1.0 if wall and rule_image[e, t] == FAR else 0.0
+                active += int(mf[t] + mi[t])
+            if active == 0:
+                continue
+            _far_lanes(kernel, image_kernel, params, xs, e, far_pts, far_nrm, far_w, far_phi, mf, mi, KB, KBf, Lf)
+            for t in range(nl):
+                r = 3 * (t0 + t)
+                evaluations[t0 + t] += nq * int(mf[t] + mi[t])
+                for a in range(nloc):
+                    col = 3 * dofs[e, a]
+                    for i in range(3):
+                        for j in range(3):
+                            A[r + i, col + j] += Lf[(9 * a + 3 * i + j) * LANES + t]
+        # per target: the singular and the adaptive near rules
+        stack = np.empty((3 * max_depth + 2, 8))
+        pu = np.empty(32 * base_pts.shape[0])
+        pv = np.empty_like(pu)
+        pw = np.empty_like(pu)
+        image = np.empty(3)
+        for t in range(nl):
+            i = t0 + t
+            x = targets[i]
+            image[0] = x[0]
+            image[1] = x[1]
+            image[2] = -x[2]
+            count = 0
+            for s in range(sing_ptr[i], sing_ptr[i + 1]):
+                loc = sing_local[s]
+                count += _add_rule(kernel, params, x, G, sing_elem[s], bases, dofs, sing_u[loc], sing_v[loc],
+                                   sing_w[loc], sing_n[loc], A, 3 * i)
+            for e in range(ne):
+                if rule[e, t] == NEAR:
+                    count += _add_adaptive(kernel, params, x, x, G, e, bases, dofs, sizes[e], ratio, max_depth,
+                                           base_pts, base_w, A, 3 * i, stack, pu, pv, pw)
+                if wall and rule_image[e, t] == NEAR:
+                    count += _add_adaptive(image_kernel, params, x, image, G, e, bases, dofs, sizes[e], ratio,
+                                           max_depth, base_pts, base_w, A, 3 * i, stack, pu, pv, pw)
+            evaluations[i] += count
     return A, evaluations
 
 
@@ -271,14 +388,17 @@ def kernel_marker(kid):
 
 
 def _stack_rules(rules):
-    """Rules of different lengths as (k, q, 2) points and (k, q) weights, zero-padded."""
+    """Rules of different lengths as (k, q) coordinates u, v and weights, zero-padded, and
+    the length of each."""
     q = max(len(w) for _, w in rules)
-    pts = np.full((len(rules), q, 2), 1.0 / 3.0)
+    u = np.full((len(rules), q), 1.0 / 3.0)
+    v = np.full((len(rules), q), 1.0 / 3.0)
     wts = np.zeros((len(rules), q))
     for k, (p, w) in enumerate(rules):
-        pts[k, : len(w)] = p
+        u[k, : len(w)] = p[:, 0]
+        v[k, : len(w)] = p[:, 1]
         wts[k, : len(w)] = w
-    return pts, wts
+    return u, v, wts, np.array([len(w) for _, w in rules], dtype=np.int64)
 
 
 @dataclass(eq=False)
@@ -402,10 +522,11 @@ class Discretisation:
             targets, sing = self.targets, self._singular
         else:  # off-surface targets: no singular pairs
             sing = (np.zeros(len(targets) + 1, dtype=np.int64),) + self._singular[1:]
-        geom = (m.element_nodes, self.dofs, np.ascontiguousarray(m.centroids), m.sizes)
+        geom = (map_coefficients(m.element_nodes), self.dofs, np.ascontiguousarray(m.centroids), m.sizes,
+                basis_coefficients(self.order))
         far = self.far_rule + (self.base_pts, self.base_w)
         kid, image, factor = OPERATORS[operator]
-        opts = (self.order, self.ndof, float(q.near_ratio * factor), int(q.max_depth))
+        opts = (self.ndof, float(q.near_ratio * factor), int(q.max_depth))
         ASSEMBLY_COUNTS[operator + ("+image" if wall else "")] += 1
         targets = np.ascontiguousarray(targets, dtype=float)
         params = np.asarray(params, dtype=float)

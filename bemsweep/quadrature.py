@@ -178,6 +178,51 @@ def map_point(X, xi, eta, x, n, scratch):
     return J
 
 
+#: the six-node shape functions as coefficients of the monomials (1, u, v, u^2, uv, v^2)
+SHAPE_MONOMIALS = np.array([
+    [1.0, -3.0, -3.0, 2.0, 4.0, 2.0],  # L0 (2 L0 - 1), L0 = 1 - u - v
+    [0.0, -1.0, 0.0, 2.0, 0.0, 0.0],  # u (2u - 1)
+    [0.0, 0.0, -1.0, 0.0, 0.0, 2.0],  # v (2v - 1)
+    [0.0, 4.0, 0.0, -4.0, -4.0, 0.0],  # 4 L0 u
+    [0.0, 0.0, 0.0, 0.0, 4.0, 0.0],  # 4 u v
+    [0.0, 0.0, 4.0, 0.0, -4.0, -4.0],  # 4 v L0
+])
+
+
+def map_coefficients(element_nodes):
+    """The six-node map of every element as a quadratic polynomial, (Ne, 3, 6):
+    ``x_d(u, v) = G[e, d] . (1, u, v, u^2, uv, v^2)``.  Cheaper to evaluate than the
+    shape functions, and loop-invariant per element."""
+    return np.ascontiguousarray(np.einsum("ekd,km->edm", element_nodes, SHAPE_MONOMIALS))
+
+
+def basis_coefficients(order):
+    """The density functions of an order as monomial coefficients in groups of three,
+    (groups, 3, 6), zero-padded: the unit of :func:`bemsweep.operators.assemble`."""
+    rows = {0: [[1.0, 0, 0, 0, 0, 0]], 1: [[1.0, -1, -1, 0, 0, 0], [0, 1.0, 0, 0, 0, 0], [0, 0, 1.0, 0, 0, 0]],
+            2: SHAPE_MONOMIALS}[order]
+    rows = np.asarray(rows, dtype=float)
+    out = np.zeros((-(-len(rows) // 3), 3, 6))
+    out.reshape(-1, 6)[: len(rows)] = rows
+    return out
+
+
+@nb.njit(**_JIT)
+def surface_point(G, e, u, v):
+    """Point and (unnormalised) normal ``x_u x x_v`` at (u, v) of element e of
+    :func:`map_coefficients`; the normal's length is the area Jacobian."""
+    y0 = G[e, 0, 0] + u * (G[e, 0, 1] + G[e, 0, 3] * u + G[e, 0, 4] * v) + v * (G[e, 0, 2] + G[e, 0, 5] * v)
+    y1 = G[e, 1, 0] + u * (G[e, 1, 1] + G[e, 1, 3] * u + G[e, 1, 4] * v) + v * (G[e, 1, 2] + G[e, 1, 5] * v)
+    y2 = G[e, 2, 0] + u * (G[e, 2, 1] + G[e, 2, 3] * u + G[e, 2, 4] * v) + v * (G[e, 2, 2] + G[e, 2, 5] * v)
+    du0 = G[e, 0, 1] + 2.0 * G[e, 0, 3] * u + G[e, 0, 4] * v
+    du1 = G[e, 1, 1] + 2.0 * G[e, 1, 3] * u + G[e, 1, 4] * v
+    du2 = G[e, 2, 1] + 2.0 * G[e, 2, 3] * u + G[e, 2, 4] * v
+    dv0 = G[e, 0, 2] + G[e, 0, 4] * u + 2.0 * G[e, 0, 5] * v
+    dv1 = G[e, 1, 2] + G[e, 1, 4] * u + 2.0 * G[e, 1, 5] * v
+    dv2 = G[e, 2, 2] + G[e, 2, 4] * u + 2.0 * G[e, 2, 5] * v
+    return y0, y1, y2, du1 * dv2 - du2 * dv1, du2 * dv0 - du0 * dv2, du0 * dv1 - du1 * dv0
+
+
 @nb.njit(**_JIT)
 def density_basis(order, xi, eta, phi):
     """Density shape functions: order 0 is one constant, order 1 the three hat functions,

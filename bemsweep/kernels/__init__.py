@@ -1,6 +1,6 @@
 """Numba kernels only: no I/O, no Python objects.  See :mod:`bemsweep.kernels.stokes`."""
 
-from bemsweep.kernels.kelvin import coulomb, kelvin_traction
+from bemsweep.kernels.kelvin import coulomb, coulomb_pair, kelvin_traction, kelvin_traction_pair
 from bemsweep.kernels.stokes import (
     blake_image,
     blake_image_pressure,
@@ -11,21 +11,35 @@ from bemsweep.kernels.stokes import (
     stokeslet_sum,
     single_layer,
     single_layer_image,
+    single_layer_image_pair,
+    single_layer_pair,
     single_layer_pressure,
     single_layer_pressure_image,
+    single_layer_pressure_image_pair,
+    single_layer_pressure_pair,
     stress_flux,
     stress_flux_image,
+    stress_flux_image_pair,
+    stress_flux_pair,
 )
 
 __all__ = [
     "coulomb",
+    "coulomb_pair",
     "kelvin_traction",
+    "kelvin_traction_pair",
     "single_layer",
+    "single_layer_pair",
     "single_layer_image",
+    "single_layer_image_pair",
     "single_layer_pressure",
+    "single_layer_pressure_pair",
     "single_layer_pressure_image",
+    "single_layer_pressure_image_pair",
     "stress_flux",
+    "stress_flux_pair",
     "stress_flux_image",
+    "stress_flux_image_pair",
     "blake_image",
     "blake_image_pressure",
     "blake_image_stress",

@@ -12,38 +12,51 @@ corrected exactly (``bemsweep.elastic``).
 import numba as nb
 import numpy as np
 
+from bemsweep.kernels.stokes import separation, store9
+
 _JIT = dict(cache=True, nogil=True, fastmath=True, error_model="numpy")
+
+
+@nb.njit(**_JIT)
+def coulomb_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+    """delta_ij / r as a 9-tuple (the pair form of bemsweep.kernels.stokes)."""
+    inv = separation(y0, y1, y2, x0, x1, x2, eps)[3]
+    return (inv, 0.0, 0.0, 0.0, inv, 0.0, 0.0, 0.0, inv)
 
 
 @nb.njit(**_JIT)
 def coulomb(x, y, n, params, out, work):
     """delta_ij / r.  With the Stokeslet it spells Kelvin's displacement kernel,
     16 pi G (1 - nu) U = 2 (1 - 2 nu) delta / r + G_stokes (see bemsweep.elastic)."""
-    r0 = y[0] - x[0]
-    r1 = y[1] - x[1]
-    r2 = y[2] - x[2]
-    inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = inv if i == j else 0.0
+    store9(coulomb_pair(x[0], x[1], x[2], y[0], y[1], y[2], n[0], n[1], n[2], params, 0.0), out)
+
+
+@nb.njit(**_JIT)
+def _kelvin_entry(ri, rj, ni, nj, diag, drdn, m):
+    return drdn * (3.0 * ri * rj + diag * m) - m * (ri * nj - rj * ni)
+
+
+@nb.njit(**_JIT)
+def kelvin_traction_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+    """T_ij = -[dr/dn ((1 - 2 nu) delta_ij + 3 rh_i rh_j) - (1 - 2 nu)(rh_i n_j - rh_j n_i)]
+    / (8 pi (1 - nu) r^2)."""
+    nu = params[0]
+    r0, r1, r2, inv = separation(y0, y1, y2, x0, x1, x2, eps)
+    h0 = r0 * inv
+    h1 = r1 * inv
+    h2 = r2 * inv
+    d = h0 * n0 + h1 * n1 + h2 * n2
+    m = 1.0 - 2.0 * nu
+    c = -inv * inv / (8.0 * np.pi * (1.0 - nu))
+    return (
+        c * _kelvin_entry(h0, h0, n0, n0, 1.0, d, m), c * _kelvin_entry(h0, h1, n0, n1, 0.0, d, m),
+        c * _kelvin_entry(h0, h2, n0, n2, 0.0, d, m), c * _kelvin_entry(h1, h0, n1, n0, 0.0, d, m),
+        c * _kelvin_entry(h1, h1, n1, n1, 1.0, d, m), c * _kelvin_entry(h1, h2, n1, n2, 0.0, d, m),
+        c * _kelvin_entry(h2, h0, n2, n0, 0.0, d, m), c * _kelvin_entry(h2, h1, n2, n1, 0.0, d, m),
+        c * _kelvin_entry(h2, h2, n2, n2, 1.0, d, m),
+    )
 
 
 @nb.njit(**_JIT)
 def kelvin_traction(x, y, n, params, out, work):
-    """T_ij = -[dr/dn ((1 - 2 nu) delta_ij + 3 rh_i rh_j) - (1 - 2 nu)(rh_i n_j - rh_j n_i)]
-    / (8 pi (1 - nu) r^2)."""
-    nu = params[0]
-    r0 = y[0] - x[0]
-    r1 = y[1] - x[1]
-    r2 = y[2] - x[2]
-    inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-    rh = (r0 * inv, r1 * inv, r2 * inv)
-    drdn = rh[0] * n[0] + rh[1] * n[1] + rh[2] * n[2]
-    m = 1.0 - 2.0 * nu
-    c = -inv * inv / (8.0 * np.pi * (1.0 - nu))
-    for i in range(3):
-        for j in range(3):
-            v = drdn * 3.0 * rh[i] * rh[j] - m * (rh[i] * n[j] - rh[j] * n[i])
-            if i == j:
-                v += drdn * m
-            out[i, j] = c * v
+    store9(kelvin_traction_pair(x[0], x[1], x[2], y[0], y[1], y[2], n[0], n[1], n[2], params, 0.0), out)

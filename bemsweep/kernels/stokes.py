@@ -19,32 +19,45 @@ _JIT = dict(cache=True, nogil=True, fastmath=True, error_model="numpy")
 
 
 @nb.njit(**_JIT)
+def separation(x0, x1, x2, y0, y1, y2, eps):
+    """``r = x - y`` and ``1 / sqrt(r^2 + eps)`` (eps: see the pair forms below)."""
+    r0 = x0 - y0
+    r1 = x1 - y1
+    r2 = x2 - y2
+    return r0, r1, r2, 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2 + eps)
+
+
+@nb.njit(**_JIT)
+def stokeslet9(x0, x1, x2, y0, y1, y2, eps):
+    """Free-space Stokeslet ``G_ij = delta_ij / r + r_i r_j / r^3`` as a row-major 9-tuple.
+    ``eps`` is added to r^2: 0 for a real pair, 1 for a masked vector lane (finite, unused)."""
+    r0, r1, r2, inv = separation(x0, x1, x2, y0, y1, y2, eps)
+    inv3 = inv * inv * inv
+    g01 = r0 * r1 * inv3
+    g02 = r0 * r2 * inv3
+    g12 = r1 * r2 * inv3
+    return (inv + r0 * r0 * inv3, g01, g02, g01, inv + r1 * r1 * inv3, g12, g02, g12, inv + r2 * r2 * inv3)
+
+
+@nb.njit(**_JIT)
+def store9(k, out):
+    """A row-major 9-tuple into ``out`` (3, 3)."""
+    out[0, 0], out[0, 1], out[0, 2] = k[0], k[1], k[2]
+    out[1, 0], out[1, 1], out[1, 2] = k[3], k[4], k[5]
+    out[2, 0], out[2, 1], out[2, 2] = k[6], k[7], k[8]
+
+
+@nb.njit(**_JIT)
 def stokeslet(x, y, out):
     """Free-space Stokeslet ``G_ij = delta_ij / r + r_i r_j / r^3`` into ``out`` (3, 3)."""
-    r0 = x[0] - y[0]
-    r1 = x[1] - y[1]
-    r2 = x[2] - y[2]
-    inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-    inv3 = inv * inv * inv
-    out[0, 0] = inv + r0 * r0 * inv3
-    out[1, 1] = inv + r1 * r1 * inv3
-    out[2, 2] = inv + r2 * r2 * inv3
-    out[0, 1] = out[1, 0] = r0 * r1 * inv3
-    out[0, 2] = out[2, 0] = r0 * r2 * inv3
-    out[1, 2] = out[2, 1] = r1 * r2 * inv3
+    store9(stokeslet9(x[0], x[1], x[2], y[0], y[1], y[2], 0.0), out)
 
 
 @nb.njit(**_JIT)
 def stokeslet_pressure(x, y, out):
     """Pressure vector ``P_j = 2 r_j / r^3`` of the Stokeslet into ``out`` (3,)."""
-    r0 = x[0] - y[0]
-    r1 = x[1] - y[1]
-    r2 = x[2] - y[2]
-    inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-    c = 2.0 * inv * inv * inv
-    out[0] = c * r0
-    out[1] = c * r1
-    out[2] = c * r2
+    k = single_layer_pressure_pair(x[0], x[1], x[2], y[0], y[1], y[2], 0.0, 0.0, 0.0, out, 0.0)
+    out[0], out[1], out[2] = k[0], k[1], k[2]
 
 
 @nb.njit(**_JIT)
@@ -63,126 +76,108 @@ def stokeslet_stress(x, y, out):
 
 
 @nb.njit(**_JIT)
-def _image_derivatives(x, y, R, phi1, phi2):
-    """``R = x - y*`` and the first two derivatives of ``1/R``; returns ``1/R``."""
-    R[0] = x[0] - y[0]
-    R[1] = x[1] - y[1]
-    R[2] = x[2] + y[2]
-    inv = 1.0 / np.sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2])
-    inv3 = inv * inv * inv
-    inv5 = inv3 * inv * inv
-    for i in range(3):
-        phi1[i] = -R[i] * inv3
-        for j in range(3):
-            phi2[i, j] = 3.0 * R[i] * R[j] * inv5
-        phi2[i, i] -= inv3
-    return inv
+def _blake_entry(Ri, Rj, diag, i3, j3, inv, inv3, inv5, x3, h2):
+    """Entry (i, j) of the image tensor; ``diag``, ``i3``, ``j3`` are the constants
+    delta_ij, delta_i3, delta_j3 (0 or 1), folded away where the call is inlined."""
+    rr = Ri * Rj
+    g = -rr * inv3 - diag * inv
+    w = -x3 * (3.0 * rr * inv5 - diag * inv3) - i3 * Rj * inv3  # -x3 phi_ij + delta_i3 phi_j
+    w = (1.0 - 2.0 * j3) * w - j3 * Ri * inv3  # - delta_j3 phi_i, then s_j
+    return g - h2 * w
 
 
 @nb.njit(**_JIT)
-def blake_image(x, y, out):
-    """Image part of Blake's tensor, ``G^W - G``, into ``out`` (3, 3).
+def blake_image9(x0, x1, x2, y0, y1, y2, eps):
+    """Image part of Blake's tensor, ``G^W - G``, as a row-major 9-tuple.
 
     With ``phi = 1/R`` and ``s = (1, 1, -1)`` (the matrix ``M``), the formula of
     ``physics.md`` reduces to
     ``-G_ij(R) - 2 h s_j (-x3 phi_ij + delta_i3 phi_j - delta_j3 phi_i)``, ``h = y3``.
-    Written with scalars only: this is the innermost call of every wall assembly.
+    Scalars only: this is the innermost call of every wall assembly.
     """
-    R = (x[0] - y[0], x[1] - y[1], x[2] + y[2])
-    inv = 1.0 / np.sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2])
+    R0 = x0 - y0
+    R1 = x1 - y1
+    R2 = x2 + y2
+    inv = 1.0 / np.sqrt(R0 * R0 + R1 * R1 + R2 * R2 + eps)
     inv3 = inv * inv * inv
     inv5 = inv3 * inv * inv
-    h2 = 2.0 * y[2]
-    x3 = x[2]
-    for i in range(3):
-        Ri = R[i]
-        for j in range(3):
-            Rj = R[j]
-            rr = Ri * Rj
-            g = -rr * inv3
-            phi_ij = 3.0 * rr * inv5
-            if i == j:
-                g -= inv
-                phi_ij -= inv3
-            w = -x3 * phi_ij
-            if i == 2:
-                w -= Rj * inv3  # + phi_j
-            if j == 2:
-                w = -(w + Ri * inv3)  # - phi_i, then s_3 = -1
-            out[i, j] = g - h2 * w
+    h2 = 2.0 * y2
+    c = (inv, inv3, inv5, x2, h2)
+    return (
+        _blake_entry(R0, R0, 1.0, 0.0, 0.0, *c), _blake_entry(R0, R1, 0.0, 0.0, 0.0, *c),
+        _blake_entry(R0, R2, 0.0, 0.0, 1.0, *c), _blake_entry(R1, R0, 0.0, 0.0, 0.0, *c),
+        _blake_entry(R1, R1, 1.0, 0.0, 0.0, *c), _blake_entry(R1, R2, 0.0, 0.0, 1.0, *c),
+        _blake_entry(R2, R0, 0.0, 1.0, 0.0, *c), _blake_entry(R2, R1, 0.0, 1.0, 0.0, *c),
+        _blake_entry(R2, R2, 1.0, 1.0, 1.0, *c),
+    )
+
+
+@nb.njit(**_JIT)
+def blake_image(x, y, out):
+    """Image part of Blake's tensor, ``G^W - G``, into ``out`` (3, 3)."""
+    store9(blake_image9(x[0], x[1], x[2], y[0], y[1], y[2], 0.0), out)
 
 
 @nb.njit(**_JIT)
 def blake_image_pressure(x, y, out):
-    """Pressure vector of the image system, ``-2 R_j / R^3 + 4 h s_j phi_j3``."""
-    R = np.empty(3)
-    phi1 = np.empty(3)
-    phi2 = np.empty((3, 3))
-    _image_derivatives(x, y, R, phi1, phi2)
-    h = y[2]
-    for j in range(3):
-        s = -1.0 if j == 2 else 1.0
-        out[j] = 2.0 * phi1[j] + 4.0 * h * s * phi2[j, 2]
+    """Pressure vector of the image system, ``-2 R_j / R^3 + 4 h s_j phi_j3``, into ``out`` (3,)."""
+    k = single_layer_pressure_image_pair(x[0], x[1], x[2], y[0], y[1], y[2], 0.0, 0.0, 0.0, out, 0.0)
+    out[0], out[1], out[2] = k[0], k[1], k[2]
+
+
+@nb.njit(**_JIT)
+def _image_gradient(i, j, k, R, inv3, inv5, inv7, x3, h):
+    """``d G_img_ij / d x_k`` at the field point (height x3) for a source at height h.
+    The indices are constants where this is inlined, so the deltas fold away."""
+    d = lambda a, b: 1.0 if a == b else 0.0  # noqa: E731
+    phi2 = lambda a, b: 3.0 * R[a] * R[b] * inv5 - d(a, b) * inv3  # noqa: E731
+    phi3 = -15.0 * R[i] * R[j] * R[k] * inv7 + 3.0 * inv5 * (d(i, j) * R[k] + d(i, k) * R[j] + d(j, k) * R[i])
+    # d_k G_ij(R) = d_ij phi_k - d_jk phi_i - R_j phi_ik, phi_a = -R_a / R^3
+    dg = -R[j] * phi2(i, k) - d(i, j) * R[k] * inv3 + d(j, k) * R[i] * inv3
+    # x3 appears explicitly in the image tensor: the -delta_k3 phi_ij term
+    w = -x3 * phi3 - d(k, 2) * phi2(i, j) + d(i, 2) * phi2(j, k) - d(j, 2) * phi2(i, k)
+    return -dg - 2.0 * h * (1.0 - 2.0 * d(j, 2)) * w
+
+
+@nb.njit(**_JIT)
+def _image_stress_entry(i, j, R, n, inv3, inv5, inv7, x3, h):
+    """``sum_k T_ijk n_k``, ``T_ijk = -delta_ik P_j + d_k G_ij + d_i G_kj`` of the image system."""
+    v = 0.0
+    for k in range(3):
+        v += (_image_gradient(i, j, k, R, inv3, inv5, inv7, x3, h)
+              + _image_gradient(k, j, i, R, inv3, inv5, inv7, x3, h)) * n[k]
+    sj = -1.0 if j == 2 else 1.0
+    pj = -2.0 * R[j] * inv3 + 4.0 * h * sj * (3.0 * R[j] * R[2] * inv5 - (1.0 if j == 2 else 0.0) * inv3)
+    return v - n[i] * pj
+
+
+@nb.njit(**_JIT)
+def image_stress9(x0, x1, x2, y0, y1, y2, n0, n1, n2, eps):
+    """``sum_k T_ijk(x; y) n_k`` of the image system (field point x, source y) as a 9-tuple."""
+    R = (x0 - y0, x1 - y1, x2 + y2)
+    inv = 1.0 / np.sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2] + eps)
+    inv3 = inv * inv * inv
+    inv5 = inv3 * inv * inv
+    inv7 = inv5 * inv * inv
+    n = (n0, n1, n2)
+    c = (n, inv3, inv5, inv7, x2, y2)
+    return (
+        _image_stress_entry(0, 0, R, *c), _image_stress_entry(0, 1, R, *c), _image_stress_entry(0, 2, R, *c),
+        _image_stress_entry(1, 0, R, *c), _image_stress_entry(1, 1, R, *c), _image_stress_entry(1, 2, R, *c),
+        _image_stress_entry(2, 0, R, *c), _image_stress_entry(2, 1, R, *c), _image_stress_entry(2, 2, R, *c),
+    )
 
 
 @nb.njit(**_JIT)
 def blake_image_stress(x, y, out):
-    """Stress of the image system, ``T_ijk = -delta_ik P_j + d_k G_ij + d_i G_kj``.
-
-    The velocity gradient is the derivative of :func:`blake_image` in the field point;
-    ``x3`` appears explicitly there, which gives the ``-delta_k3 phi_ij`` term.
-    """
-    R = np.empty(3)
-    phi1 = np.empty(3)
-    phi2 = np.empty((3, 3))
-    _image_derivatives(x, y, R, phi1, phi2)
-    rr = R[0] * R[0] + R[1] * R[1] + R[2] * R[2]
-    inv = 1.0 / np.sqrt(rr)
-    inv5 = inv ** 5
-    inv7 = inv5 * inv * inv
-    h = y[2]
-    x3 = x[2]
-    phi3 = np.empty((3, 3, 3))
-    for i in range(3):
-        for j in range(3):
-            for k in range(3):
-                v = -15.0 * R[i] * R[j] * R[k] * inv7
-                if i == j:
-                    v += 3.0 * R[k] * inv5
-                if i == k:
-                    v += 3.0 * R[j] * inv5
-                if j == k:
-                    v += 3.0 * R[i] * inv5
-                phi3[i, j, k] = v
-    grad = np.empty((3, 3, 3))  # grad[i, j, k] = d G_img_ij / d x_k
-    for i in range(3):
-        for j in range(3):
-            s = -1.0 if j == 2 else 1.0
-            for k in range(3):
-                dg = -R[j] * phi2[i, k]  # d_k G_ij(R) = d_ij phi_k - d_jk phi_i - R_j phi_ik
-                if i == j:
-                    dg += phi1[k]
-                if j == k:
-                    dg -= phi1[i]
-                w = -x3 * phi3[i, j, k]
-                if k == 2:
-                    w -= phi2[i, j]
-                if i == 2:
-                    w += phi2[j, k]
-                if j == 2:
-                    w -= phi2[i, k]
-                grad[i, j, k] = -dg - 2.0 * h * s * w
-    P = np.empty(3)
-    for j in range(3):
-        s = -1.0 if j == 2 else 1.0
-        P[j] = 2.0 * phi1[j] + 4.0 * h * s * phi2[j, 2]
-    for i in range(3):
-        for j in range(3):
-            for k in range(3):
-                v = grad[i, j, k] + grad[k, j, i]
-                if i == k:
-                    v -= P[j]
-                out[i, j, k] = v
+    """Stress of the image system, ``T_ijk = -delta_ik P_j + d_k G_ij + d_i G_kj``, into
+    ``out`` (3, 3, 3): the velocity gradient is the derivative of :func:`blake_image` in the
+    field point x."""
+    for k in range(3):
+        e = (1.0 if k == 0 else 0.0, 1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0)
+        t = image_stress9(x[0], x[1], x[2], y[0], y[1], y[2], e[0], e[1], e[2], 0.0)
+        for m in range(9):
+            out[m // 3, m % 3, k] = t[m]
 
 
 # ------------------------------------------------------------ uniform signature
@@ -190,6 +185,16 @@ def blake_image_stress(x, y, out):
 # the form that bemsweep.operators.assemble integrates; ``params`` holds material
 # constants (unused by the Stokes kernels).  The free-space ones are singular at
 # y = x; the image ones are nearly singular at y = x* only.
+#
+# Most also come as ``*_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)``, the
+# same kernel as a row-major 9-tuple of scalars: inlined into a loop over targets it
+# vectorises (the far field of bemsweep.operators).  ``eps`` is added to the squared
+# distance: 0 for a real pair, 1 for a masked lane (a finite value, multiplied by 0).
+
+
+@nb.njit(**_JIT)
+def single_layer_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+    return stokeslet9(x0, x1, x2, y0, y1, y2, eps)
 
 
 @nb.njit(**_JIT)
@@ -199,45 +204,72 @@ def single_layer(x, y, n, params, out, work):
 
 
 @nb.njit(**_JIT)
+def single_layer_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+    return blake_image9(x0, x1, x2, y0, y1, y2, eps)
+
+
+@nb.njit(**_JIT)
 def single_layer_image(x, y, n, params, out, work):
     blake_image(x, y, out)
 
 
 @nb.njit(**_JIT)
+def single_layer_pressure_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+    """Row 0: the pressure vector P_j(x, y) = 2 r_j / r^3 of a point force at y."""
+    r0, r1, r2, inv = separation(x0, x1, x2, y0, y1, y2, eps)
+    c = 2.0 * inv * inv * inv
+    return (c * r0, c * r1, c * r2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@nb.njit(**_JIT)
 def single_layer_pressure(x, y, n, params, out, work):
     """Row 0: the pressure vector P_j(x, y) of a point force at y (rows 1, 2 zero)."""
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = 0.0
-    stokeslet_pressure(x, y, out[0])
+    store9(single_layer_pressure_pair(x[0], x[1], x[2], y[0], y[1], y[2], 0.0, 0.0, 0.0, params, 0.0), out)
+
+
+@nb.njit(**_JIT)
+def single_layer_pressure_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+    """Row 0: the image system's pressure, 2 phi_j + 4 h s_j phi_j3 (phi = 1/R)."""
+    R0 = x0 - y0
+    R1 = x1 - y1
+    R2 = x2 + y2
+    inv = 1.0 / np.sqrt(R0 * R0 + R1 * R1 + R2 * R2 + eps)
+    inv3 = inv * inv * inv
+    c = 12.0 * y2 * R2 * inv3 * inv * inv  # 4 h * 3 R_j R_3 / R^5, over R_j
+    return (R0 * (c - 2.0 * inv3), R1 * (c - 2.0 * inv3), -(R2 * c - 4.0 * y2 * inv3) - 2.0 * R2 * inv3,
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @nb.njit(**_JIT)
 def single_layer_pressure_image(x, y, n, params, out, work):
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = 0.0
-    blake_image_pressure(x, y, out[0])
+    store9(single_layer_pressure_image_pair(x[0], x[1], x[2], y[0], y[1], y[2], 0.0, 0.0, 0.0, params, 0.0), out)
 
 
 @nb.njit(**_JIT)
-def _contract_normal(T, n, out):
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = T[i, j, 0] * n[0] + T[i, j, 1] * n[1] + T[i, j, 2] * n[2]
+def stress_flux_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+    """T_ijk(y, x) n_k(y) = -6 r_i r_j (r . n) / r^5, r = y - x."""
+    r0, r1, r2, inv = separation(y0, y1, y2, x0, x1, x2, eps)
+    c = -6.0 * (r0 * n0 + r1 * n1 + r2 * n2) * inv**5
+    t01 = c * r0 * r1
+    t02 = c * r0 * r2
+    t12 = c * r1 * r2
+    return (c * r0 * r0, t01, t02, t01, c * r1 * r1, t12, t02, t12, c * r2 * r2)
 
 
 @nb.njit(**_JIT)
 def stress_flux(x, y, n, params, out, work):
     """T_ijk(y, x) n_k(y): stress on the surface of a point force at the target."""
-    stokeslet_stress(y, x, work)
-    _contract_normal(work, n, out)
+    store9(stress_flux_pair(x[0], x[1], x[2], y[0], y[1], y[2], n[0], n[1], n[2], params, 0.0), out)
+
+
+@nb.njit(**_JIT)
+def stress_flux_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+    return image_stress9(y0, y1, y2, x0, x1, x2, n0, n1, n2, eps)
 
 
 @nb.njit(**_JIT)
 def stress_flux_image(x, y, n, params, out, work):
-    blake_image_stress(y, x, work)
-    _contract_normal(work, n, out)
+    store9(stress_flux_image_pair(x[0], x[1], x[2], y[0], y[1], y[2], n[0], n[1], n[2], params, 0.0), out)
 
 
 @nb.njit(parallel=True, **_JIT)
