@@ -300,3 +300,19 @@ def test_deformation_velocity_refuses_an_unstable_step_and_matches_the_relaxatio
     theta = 45.0 - 0.5 * np.degrees(np.arctan(1.5 * ca))  # 42.85 (the split: 45.00)
     assert tr.inclination.values[-1] == pytest.approx(theta, abs=0.05)
     assert tr.taylor_deformation.values[-1] == pytest.approx(1.25 * ca / np.hypot(1.0, 1.5 * ca), rel=0.01)
+
+
+def test_deformation_velocity_lifts_a_soft_sphere_off_the_wall():
+    """physics.md section 1: in the paper's split a deformed body drifts toward the wall;
+    real deformable particles are lifted.  With du/dt in the boundary condition the
+    sphere at h = 2, Ca = 0.1 is lifted: drift +2.0e-2 gammadot a (levels 1 and 2 agree
+    to 3 digits), against -6.9e-3 for the split."""
+    def drift(deformation_velocity):
+        sc = scene_from_dict({"flow": {"capillary_number": 0.1}, "wall": {"height": 2.0}, "mesh": {"level": 1},
+                              "effects": {"deformation_velocity": deformation_velocity},
+                              "time": {"t_end": 3.0, "dt": 0.05, "scheme": "euler"}})
+        c = classify_regime(run(sc))
+        assert c.regime == "tank_treading"
+        return c.height_drift
+    lifted, split = drift(True), drift(False)
+    assert 1e-2 < lifted < 3e-2 and -1e-2 < split < -4e-3
