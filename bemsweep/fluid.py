@@ -203,7 +203,10 @@ class RigidBodySolver:
         A[n3:, n3:] = 0.0
         return sla.lu_factor(A.T, overwrite_a=True, check_finite=False)
 
+    @cached_property
     def _mobility_border(self):
+        """Columns (3n, 7) of U, Omega and the null multiplier beside the single layer,
+        and the rows (7, 3n) of the force, torque and null constraints below it."""
         F, T, Q, _ = self._functionals
         cu, co = self._rigid_columns
         return np.hstack([-cu, -co, self._null_column]), np.vstack([F, T, Q])
@@ -211,22 +214,18 @@ class RigidBodySolver:
     @cached_property
     def mobility_lu(self):
         """LU of the transposed bordered mobility system (see :meth:`_factorised`)."""
-        return self._factorised(*self._mobility_border())
+        return self._factorised(*self._mobility_border)
 
     def _mobility_matvec(self, x):
         """The bordered mobility matrix times x, without forming it."""
         S = self._operator
         n3 = S.shape[0]
-        f, U, Om, lam = x[:n3], x[n3 : n3 + 3], x[n3 + 3 : n3 + 6], x[n3 + 6]
-        F, T, Q, _ = self._functionals
-        r = self.disc.targets - self.center
+        columns, rows = self._mobility_border
         out = np.empty_like(x)
-        top = (S @ f) * self._scale + lam * self._null_column[:, 0]
-        top.reshape(-1, 3)[:] -= U + np.cross(Om, r)  # U + Omega x r at every target
-        out[:n3] = top
-        out[n3 : n3 + 3] = F @ f
-        out[n3 + 3 : n3 + 6] = T @ f
-        out[n3 + 6] = Q[0] @ f
+        out[:n3] = S @ x[:n3]
+        out[:n3] *= self._scale
+        out[:n3] += columns @ x[n3:]
+        out[n3:] = rows @ x[:n3]
         return out
 
     def _solve_mobility(self, rhs):

@@ -378,8 +378,15 @@ def _singular_rule(apex, order):
 
 
 @lru_cache(maxsize=None)
-def _triangle_rule(degree):
-    return triangle_rule(degree)
+def _basis(order, degree):
+    """The density functions of an order at the points of the degree rule, (Q, a)."""
+    pts, _ = triangle_rule(degree)
+    nloc = {0: 1, 1: 3, 2: 6}[order]
+    phi = np.empty((len(pts), nloc))
+    for q, (s, t) in enumerate(pts):
+        density_basis(order, s, t, phi[q])
+    phi.setflags(write=False)
+    return phi
 
 
 def kernel_marker(kid):
@@ -447,7 +454,7 @@ class Discretisation:
             np.ascontiguousarray(sing_local[perm]).astype(np.int64),
             *_stack_rules(rules),
         )
-        self.base_pts, self.base_w = _triangle_rule(self.quadrature.far_degree)
+        self.base_pts, self.base_w = triangle_rule(self.quadrature.far_degree)
 
     @cached_property
     def targets(self):
@@ -458,44 +465,41 @@ class Discretisation:
     def target_normals(self):
         return {0: self.mesh.normals, 1: self.mesh.vertex_normals}.get(self.order, self.mesh.node_normals)
 
-    def _basis_at(self, pts):
-        phi = np.empty((len(pts), self.dofs.shape[1]))
-        for q, (s, t) in enumerate(pts):
-            density_basis(self.order, s, t, phi[q])
-        return phi
-
     @cached_property
     def far_rule(self):
         pts, nrm, w = self.mesh.rule(self.quadrature.far_degree)
-        return pts, nrm, w, self._basis_at(self.base_pts)
-
-    def _project(self, values_per_point, degree=8):
-        """``int phi_a v dS`` per dof for point values v (Ne, Q, k) of a fine rule."""
-        pts, _ = triangle_rule(degree)
-        phi = self._basis_at(pts)
-        _, _, w = self.mesh.rule(degree)
-        local = np.einsum("eq,qa,eqk->eak", w, phi, values_per_point)
-        out = np.zeros((self.ndof, values_per_point.shape[-1]))
-        np.add.at(out, self.dofs.ravel(), local.reshape(-1, values_per_point.shape[-1]))
-        return out
+        return pts, nrm, w, _basis(self.order, self.quadrature.far_degree)
 
     @cached_property
+    def _map(self):
+        """The elements' polynomial maps, shared by every assembly on this mesh."""
+        return map_coefficients(self.mesh.element_nodes)
+
+    @cached_property
+    def _moments(self):
+        """``int phi_a (1, x, n) dS`` per dof, (ndof, 7), by the degree-8 rule: one
+        projection for all of :attr:`weights`, :attr:`first_moments`, :attr:`normal_weights`."""
+        pts, nrm, w = self.mesh.rule(8)
+        wphi = w[:, :, None] * _basis(self.order, 8)[None]  # (Ne, Q, a)
+        values = np.concatenate([np.ones(pts.shape[:2] + (1,)), pts, nrm], axis=2)  # (Ne, Q, 7)
+        local = np.matmul(wphi.transpose(0, 2, 1), values).reshape(-1, 7)  # (Ne * a, 7)
+        idx = self.dofs.ravel()
+        return np.stack([np.bincount(idx, local[:, k], minlength=self.ndof) for k in range(7)], axis=1)
+
+    @property
     def weights(self):
         """``int phi_a dS`` (ndof,): the integral of a density is ``weights @ f``."""
-        pts, _, w = self.mesh.rule(8)
-        return self._project(np.ones(pts.shape[:2] + (1,)))[:, 0]
+        return self._moments[:, 0]
 
-    @cached_property
+    @property
     def first_moments(self):
         """``int phi_a x dS`` (ndof, 3), about the origin."""
-        pts, _, _ = self.mesh.rule(8)
-        return self._project(pts)
+        return self._moments[:, 1:4]
 
-    @cached_property
+    @property
     def normal_weights(self):
         """``int phi_a n dS`` (ndof, 3)."""
-        _, nrm, _ = self.mesh.rule(8)
-        return self._project(nrm)
+        return self._moments[:, 4:7]
 
     def rigid_functionals(self, center):
         """Rows (6, 3 ndof) with rows @ f = (int f dS, int (x - center) x f dS) for a nodal
@@ -522,8 +526,7 @@ class Discretisation:
             targets, sing = self.targets, self._singular
         else:  # off-surface targets: no singular pairs
             sing = (np.zeros(len(targets) + 1, dtype=np.int64),) + self._singular[1:]
-        geom = (map_coefficients(m.element_nodes), self.dofs, np.ascontiguousarray(m.centroids), m.sizes,
-                basis_coefficients(self.order))
+        geom = (self._map, self.dofs, np.ascontiguousarray(m.centroids), m.sizes, basis_coefficients(self.order))
         far = self.far_rule + (self.base_pts, self.base_w)
         kid, image, factor = OPERATORS[operator]
         opts = (self.ndof, float(q.near_ratio * factor), int(q.max_depth))

@@ -12,6 +12,7 @@ Three rules, picked per (target, element) pair by :func:`bemsweep.operators.asse
 """
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numba as nb
 import numpy as np
@@ -45,13 +46,16 @@ def collapsed_gauss_rule(n):
     return pts, (wu * wv * (1.0 - u)).ravel()
 
 
+@lru_cache(maxsize=None)
 def triangle_rule(degree):
-    """A rule exact for polynomials up to ``degree`` on the reference triangle."""
+    """A rule exact for polynomials up to ``degree`` on the reference triangle (cached:
+    the arrays are read-only)."""
     if degree < 1:
         raise ValueError("quadrature degree must be >= 1")
-    if degree <= 5:
-        return radon_rule()
-    return collapsed_gauss_rule((degree + 3) // 2)
+    pts, w = radon_rule() if degree <= 5 else collapsed_gauss_rule((degree + 3) // 2)
+    pts.setflags(write=False)
+    w.setflags(write=False)
+    return pts, w
 
 
 def singular_rule(apex, n):
@@ -196,6 +200,7 @@ def map_coefficients(element_nodes):
     return np.ascontiguousarray(np.einsum("ekd,km->edm", element_nodes, SHAPE_MONOMIALS))
 
 
+@lru_cache(maxsize=None)
 def basis_coefficients(order):
     """The density functions of an order as monomial coefficients in groups of three,
     (groups, 3, 6), zero-padded: the unit of :func:`bemsweep.operators.assemble`."""
@@ -204,6 +209,7 @@ def basis_coefficients(order):
     rows = np.asarray(rows, dtype=float)
     out = np.zeros((-(-len(rows) // 3), 3, 6))
     out.reshape(-1, 6)[: len(rows)] = rows
+    out.setflags(write=False)
     return out
 
 

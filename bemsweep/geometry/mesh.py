@@ -92,9 +92,9 @@ class Mesh:
         """Unit normals at all nodes: the mean of the adjacent elements' normals there."""
         ref = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.5, 0.0], [0.5, 0.5], [0.0, 0.5]])
         _, nrm, _ = map_rule(self.element_nodes, ref, np.ones(6))
-        acc = np.zeros_like(self.nodes)
-        for k in range(6):
-            np.add.at(acc, self.elements[:, k], nrm[:, k])
+        idx = self.elements.ravel()
+        nrm = nrm.reshape(-1, 3)
+        acc = np.stack([np.bincount(idx, nrm[:, d], minlength=len(self.nodes)) for d in range(3)], axis=1)
         return acc / np.linalg.norm(acc, axis=1, keepdims=True)
 
     @property
