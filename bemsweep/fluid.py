@@ -99,6 +99,7 @@ class LaggedLU:
         self.max_iterations = max_iterations
         self.lu = None
         self.frame = None  # rotation (body -> lab) of the factorised system
+        self.solves = 0
         self.factorisations = 0
         self.iterations = 0  # GMRES iterations so far, all solves
         self.last = None  # (solution, frame) of the last solve: the next initial guess
@@ -233,6 +234,7 @@ class RigidBodySolver:
         lag = self.lagged
         if lag is None:
             return sla.lu_solve(self.mobility_lu, rhs, trans=1, check_finite=False)
+        lag.solves += 1
         x = None
         if lag.lu is not None and len(lag.lu[1]) == len(rhs):
             x0 = lag.rotated(*lag.last, self.frame) if lag.last is not None else np.zeros_like(rhs)

@@ -4,6 +4,7 @@ import argparse
 import os
 import time
 
+import bemsweep  # noqa: F401 - first: it sets the thread pools' wait policy, read when numpy loads
 import numba
 import numpy as np
 
@@ -62,42 +63,104 @@ def _built(mesh, order):
     return ec
 
 
+class _SectionTimer:
+    """Wall time spent inside some methods while active: wraps them, restores on exit.
+    ``targets``: name -> (class, method name, key), key(args) -> the bucket of a call."""
+
+    def __init__(self, **targets):
+        self.targets = targets
+        self.seconds = {}
+
+    def __enter__(self):
+        self._saved = []
+        for name, (cls, attr, key) in self.targets.items():
+            fun = getattr(cls, attr)
+            self._saved.append((cls, attr, fun))
+
+            def timed(*args, _fun=fun, _name=name, _key=key, **kwargs):
+                t = time.perf_counter()
+                try:
+                    return _fun(*args, **kwargs)
+                finally:
+                    k = _key(args) if _key else _name
+                    self.seconds[k] = self.seconds.get(k, 0.0) + time.perf_counter() - t
+
+            setattr(cls, attr, timed)
+        return self
+
+    def __exit__(self, *exc):
+        for cls, attr, fun in reversed(self._saved):
+            setattr(cls, attr, fun)
+
+
+def _timed_run(scene, compliance, ParticleModel, Discretisation, simulate):
+    """(wall time, seconds per section, the model) of one simulate(scene); the elastic
+    operator (built once per particle) is shared between runs, outside the timings."""
+    models = []
+    init = ParticleModel.__init__
+
+    def keep(self, scene, _init=init):
+        _init(self, scene)
+        self.__dict__["compliance"] = compliance
+        models.append(self)
+
+    timer = _SectionTimer(assembly=(Discretisation, "assemble", lambda a: "assembly " + a[1]),
+                          fluid=(RigidBodySolver, "_solve_mobility", None),
+                          elastic=(ParticleModel, "displacement", None))
+    ParticleModel.__init__ = keep
+    try:
+        with timer:
+            t0 = time.perf_counter()
+            simulate(scene)
+            wall = time.perf_counter() - t0
+    finally:
+        ParticleModel.__init__ = init
+    return wall, timer.seconds, models[0]
+
+
 def step_cost_table(levels, out_png):
-    """Cost of one coupled step (wall + elasticity) against N, split into its parts, with
-    the fitted exponent; the parts are timed separately on the same shape."""
+    """Cost of one coupled step (wall + elasticity) against N, and its split measured
+    inside the same runs: assembly (every operator of the step), the fluid solve (GMRES
+    on the lagged LU and the refactorisations it triggers, less the assembly it waits
+    for), the elastic displacement, and the rest (bookkeeping)."""
     from bemsweep.dynamics import ParticleModel, simulate
+    from bemsweep.operators import Discretisation
     from bemsweep.scene import scene_from_dict
 
-    print("\n## Coupled step (prolate r = 0.8, Ca = 0.1, h = 3, ab2): cost against N")
-    print(f"{'level':>5} {'elements':>8} {'step s':>8} {'assembly':>9} {'LU':>7} {'elastic':>8} {'rest':>7}")
+    print("\n## Coupled step (prolate r = 0.8, Ca = 0.1, h = 3, ab2): cost against N, split inside the run")
+    print(f"{'level':>5} {'elements':>8} {'step s':>8} {'assembly':>9} {'fluid':>7} {'elastic':>8} {'rest':>7} "
+          f"{'GMRES it/solve':>14} {'LU every':>12}")
     rows = []
     for level in levels:
         order = 2 if level <= 3 else 1  # quadratic at level 4 needs ~20 GB
+        n = {1: 40, 2: 40, 3: 20}.get(level, 3)
         sc = scene_from_dict({"particle": {"shape": "prolate", "aspect_ratio": 0.8}, "flow": {"capillary_number": 0.1},
                               "wall": {"height": 3.0}, "mesh": {"level": level, "elastic_order": order},
                               "time": {"t_end": 0.05, "dt": 0.05}})
-        n = 3 if level <= 3 else 1
-        simulate(sc)  # compile, warm
-        t0 = time.perf_counter()
-        simulate(sc)
-        one = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        simulate(sc.replace(**{"time.t_end": 0.05 * (1 + n)}))
-        step = (time.perf_counter() - t0 - one) / n
-        model = ParticleModel(sc)
-        state = model.initial_state()
-        mesh = model.surface(state)
-        solver = RigidBodySolver(mesh, wall=True, center=state.centroid, validate=False)
-        t_asm, _ = best_of(lambda: solver.disc.assemble("single_layer", wall=True), 2)
-        solver.single_layer
-        t_lu, _ = best_of(lambda: type(solver).mobility_lu.func(solver), 2)
-        traction = solver.mobility().traction
-        model.displacement(traction)  # build the compliance
-        t_el, _ = best_of(lambda: model.displacement(traction), 3)
-        rest = step - t_asm - t_lu - t_el
-        rows.append((mesh.n_elements, step))
-        print(f"{level:5d} {mesh.n_elements:8d} {step:8.3f} {t_asm:9.3f} {t_lu:7.3f} {t_el:8.3f} {rest:7.3f}")
-    N, T = np.array(rows).T
+        longer = sc.replace(**{"time.t_end": 0.05 * (1 + n)})
+        compliance = ParticleModel(sc).compliance
+        compliance._system  # noqa: B018 - build it once, outside the timings
+        _timed_run(sc, compliance, ParticleModel, Discretisation, simulate)  # compile, warm
+        best = None
+        for _ in range(3 if level <= 3 else 1):
+            (one, sec_one, _), (full, sec_full, model) = (
+                _timed_run(scene, compliance, ParticleModel, Discretisation, simulate) for scene in (sc, longer))
+            step = (full - one) / n  # the difference removes the one-off work (first LU, first step)
+            if best is None or step < best[0]:
+                best = (step, {k: (sec_full[k] - sec_one.get(k, 0.0)) / n for k in sec_full}, model)
+        step, per, model = best
+        assembly = sum(v for k, v in per.items() if k.startswith("assembly"))
+        fluid = per["fluid"] - per.get("assembly single_layer", 0.0)  # the solve waits for the single layer
+        lag = getattr(model, "fluid_lu", None)
+        if lag is not None:  # over the whole longer run
+            its = f"{lag.iterations / max(lag.solves, 1):.1f}"
+            every = f"{lag.solves / max(lag.factorisations, 1):.1f} solves"
+        else:
+            its, every = "-", "1 solve"
+        rows.append((model.body.n_elements, step))
+        print(f"{level:5d} {model.body.n_elements:8d} {step:8.4f} {assembly:9.4f} {fluid:7.4f} {per['elastic']:8.4f} "
+              f"{step - assembly - fluid - per['elastic']:7.4f} {its:>14} {every:>12}")
+    N, T = np.array(rows, float).T
     p = np.polyfit(np.log(N), np.log(T), 1)[0]
     print(f"fitted exponent: step time ~ N^{p:.2f}")
     import matplotlib
@@ -139,10 +202,47 @@ def stokeslet_table(n, repeat):
     print(f"speed-up {t_fmm / t_ours:.2f}x; same sum: max rel. difference {err:.1e} after the constant {scale:.4g}")
 
 
+def sweep_efficiency_table(configs, repeat):
+    """Parallel efficiency of ``bemsweep run CONFIG -j 2``: whole commands timed (start-up,
+    worker start, the parent's writes and phase.nc included), best of ``repeat``.
+
+    E1 = T(-j 1, one thread) / (2 T(-j 2)): against the same points run one after another
+    on one core, as each -j 2 worker runs them (one numba and one BLAS thread each).
+    E2 = T(-j 1) / (2 T(-j 2)) with -j 1's default two threads: against the serial run
+    that uses both cores inside each point.
+    """
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    exe = str(Path(sys.executable).with_name("bemsweep"))
+    one_thread = {"NUMBA_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    runs = (("-j 1, 1 thread", 1, one_thread), ("-j 1, 2 threads", 1, {}), ("-j 2", 2, {}))
+    print("\n## Sweep parallel efficiency (whole `bemsweep run` commands)")
+    print(f"{'config':>22} {'points':>6} {'-j 1, 1 thr s':>13} {'-j 1, 2 thr s':>13} {'-j 2 s':>8} {'E1':>6} {'E2':>6}")
+    for config in configs:
+        best = {}
+        for _ in range(repeat):
+            for label, jobs, env in runs:
+                out = tempfile.mkdtemp(prefix="bench-sweep-")
+                t = time.perf_counter()
+                subprocess.run([exe, "run", config, "--out", out, "-j", str(jobs), "-q"], check=True,
+                               env={**os.environ, **env}, stdout=subprocess.DEVNULL)
+                best[label] = min(best.get(label, np.inf), time.perf_counter() - t)
+                points = len(list(Path(out, "runs").glob("*.nc")))
+                shutil.rmtree(out)
+        t1, t2, tj = best["-j 1, 1 thread"], best["-j 1, 2 threads"], best["-j 2"]
+        print(f"{config:>22} {points:6d} {t1:13.1f} {t2:13.1f} {tj:8.1f} {t1 / (2 * tj):6.1%} {t2 / (2 * tj):6.1%}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="levels 2-3 only, one repeat")
     ap.add_argument("--plot", default="bench-step-cost.png", help="where to draw the step cost against N")
+    ap.add_argument("--sweep", nargs="*", default=["configs/quick.toml"], metavar="CONFIG",
+                    help="sweeps whose 2-job parallel efficiency to measure (configs/paper.toml: ~8 min)")
     args = ap.parse_args()
     repeat = 1 if args.quick else 3
     print(f"numba threads: {numba.get_num_threads()}, cores: {os.cpu_count()}")
@@ -151,6 +251,7 @@ def main():
     compliance_table(cases, repeat)
     step_cost_table((1, 2, 3) if args.quick else (1, 2, 3, 4), args.plot)
     stokeslet_table(8000, repeat)
+    sweep_efficiency_table(args.sweep, 1 if args.quick else 2)
 
 
 if __name__ == "__main__":

@@ -31,6 +31,17 @@ def cost_class(scene):
             scene.has_wall)
 
 
+def relative_cost(scene):
+    """A calibration-free ordering key: steps x N^1.4 (the measured step exponent, 80 to
+    1280 elements), twice that with a wall; a rigid body in unbounded flow only solves
+    (steps x N).  Only the order matters: the runner starts the longest points first."""
+    steps = round(scene.time.t_end / scene.time.dt)
+    n = 20 * 4 ** scene.mesh.level  # elements of the icosphere-based mesh
+    if not scene.has_wall and not scene.is_elastic:
+        return steps * n
+    return steps * n ** 1.4 * (2.0 if scene.has_wall else 1.0)
+
+
 def memory_per_point(scene):
     body = reference_body(scene)
     _, order = element_type(scene.mesh.elements)

@@ -15,6 +15,7 @@ import numpy as np
 from bemsweep.dynamics import Record, simulate
 from bemsweep.scene import scene_from_dict
 from bemsweep.sweep.config import point_id
+from bemsweep.sweep.cost import relative_cost
 from bemsweep.sweep.store import SweepStore
 from bemsweep.trajectory import make_trajectory
 
@@ -37,8 +38,9 @@ def run_point(scene_dict, threads=1):
 
 
 def pending_points(config, store, retry_failed=False):
-    """Points without a usable record: missing, unreadable, or failed (with retry).
-    Grid points with the same identity (an axis the scene ignores) run once."""
+    """Points without a usable record: missing, unreadable, or failed (with retry),
+    longest first (the last points to start are then the short ones, which balances
+    the workers).  Grid points with the same identity (an axis the scene ignores) run once."""
     todo = {}
     for idx, scene in config.points():
         pid = point_id(scene)
@@ -47,7 +49,7 @@ def pending_points(config, store, retry_failed=False):
         status = store.status(pid)
         if status is None or (status != "completed" and retry_failed):
             todo[pid] = scene
-    return list(todo.items())
+    return sorted(todo.items(), key=lambda item: -relative_cost(item[1]))  # stable: ties keep the grid order
 
 
 def run_sweep(config, out, jobs=None, scheduler=None, retry_failed=False, update=False, progress=True):
@@ -87,7 +89,8 @@ def _joblib_results(todo, jobs, threads):
         return (run_point(scene.to_dict(), threads) for _, scene in todo)
     from joblib import Parallel, delayed
 
-    return Parallel(n_jobs=jobs, return_as="generator_unordered")(
+    # one point per task, dispatched in the (longest first) order of ``todo``
+    return Parallel(n_jobs=jobs, return_as="generator_unordered", batch_size=1)(
         delayed(run_point)(scene.to_dict(), threads) for _, scene in todo
     )
 
