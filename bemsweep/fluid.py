@@ -53,7 +53,8 @@ def gmres(matvec, precondition, b, x0, tol, max_iterations):
     n = len(b)
     r0 = b - matvec(x0)
     beta = np.linalg.norm(r0)
-    if beta <= tol * np.linalg.norm(b):
+    goal = tol * np.linalg.norm(b)
+    if beta <= goal:
         return x0, 0
     V = np.empty((max_iterations + 1, n))
     Z = np.empty((max_iterations, n))
@@ -77,7 +78,7 @@ def gmres(matvec, precondition, b, x0, tol, max_iterations):
         cs[k], sn[k] = H[k, k] / r, H[k + 1, k] / r
         H[k, k], H[k + 1, k] = r, 0.0
         g[k], g[k + 1] = cs[k] * g[k], -sn[k] * g[k]
-        if abs(g[k + 1]) <= tol * np.linalg.norm(b):
+        if abs(g[k + 1]) <= goal:
             y = sla.solve_triangular(H[: k + 1, : k + 1], g[: k + 1], check_finite=False)
             return x0 + y @ Z[: k + 1], k + 1
     return None, max_iterations
@@ -237,7 +238,8 @@ class RigidBodySolver:
         lag.solves += 1
         x = None
         if lag.lu is not None and len(lag.lu[1]) == len(rhs):
-            x0 = lag.rotated(*lag.last, self.frame) if lag.last is not None else np.zeros_like(rhs)
+            fits = lag.last is not None and len(lag.last[0]) == len(rhs)
+            x0 = lag.rotated(*lag.last, self.frame) if fits else np.zeros_like(rhs)
             x, its = gmres(self._mobility_matvec, lambda v: lag.precondition(self.frame, v), rhs, x0, lag.tol,
                            lag.max_iterations)
             lag.iterations += its
