@@ -22,7 +22,7 @@ import numpy as np
 from bemsweep.deformation import DeformationModel
 from bemsweep.elastic import elastic_compliance
 from bemsweep.errors import InputError, MeshError
-from bemsweep.fluid import RigidBodySolver, shear_flow
+from bemsweep.fluid import LaggedLU, RigidBodySolver, shear_flow
 from bemsweep.geometry import ellipsoid_mesh, inclination_rotation, spheroid_semi_axes
 from bemsweep.geometry.metrics import gap_element_size, max_edge_strain, taylor_deformation
 from bemsweep.operators import element_type
@@ -108,6 +108,7 @@ class ParticleModel:
         self.wall = scene.has_wall
         self.ca = scene.flow.capillary_number if scene.is_elastic else 0.0
         self.deformation_velocity = bool(self.ca) and scene.effects.deformation_velocity
+        self.fluid_lu = LaggedLU()  # an earlier step's fluid LU preconditions the next solves
 
     # ------------------------------------------------------------ pieces built once
     @cached_property
@@ -180,7 +181,7 @@ class ParticleModel:
                                       fluid=self.deformation.fluid(mesh, validate=False))
             return Rates(r.velocity, r.angular_velocity, None, mesh, r.displacement_rate, r.imbalance)
         solver = RigidBodySolver(mesh, wall=self.wall, elements=self.scene.mesh.elements, center=state.centroid,
-                                 validate=False)
+                                 validate=False, lagged=self.fluid_lu, frame=R)
         m = solver.mobility()
         return Rates(m.velocity, m.angular_velocity, m.traction @ R, mesh)
 
