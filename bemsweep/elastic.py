@@ -213,18 +213,42 @@ class ElasticCompliance:
         vectors; without it both are in the body frame.  Returns (u, Imbalance), the
         imbalance in the frame of the input.
         """
-        t = self._at_dofs(np.asarray(traction, dtype=float))
+        t = np.asarray(traction, dtype=float)
         if rotation is not None:
             t = t @ rotation  # lab -> body: R^T t, row-wise
-        t_bal, imb = self.balance(t)
-        u = self.solve(t_bal.reshape(-1)).reshape(-1, 3) / shear_modulus
-        if self.disc.order == 1:
-            u = self.mesh.edge_interpolate(u)
+        if len(t) == self.mesh.n_vertices:  # the fluid's corner traction: one product
+            load = self._rigid @ self._at_dofs(t).reshape(-1)
+            imb = Imbalance(load[:3].copy(), load[3:].copy())
+            u = (self._corner_response @ t.reshape(-1)).reshape(-1, 3) / shear_modulus
+        else:
+            t_bal, imb = self.balance(self._at_dofs(t))
+            u = self.solve(t_bal.reshape(-1)).reshape(-1, 3) / shear_modulus
+            if self.disc.order == 1:
+                u = self.mesh.edge_interpolate(u)
         if rotation is not None:
             u = u @ rotation.T
             imb = Imbalance(rotation @ imb.force, rotation @ imb.torque)
         return u, imb
 
+
+    @cached_property
+    def _corner_response(self):
+        """Matrix (3 Nn, 3 Nv), G = 1: a body-frame corner traction (the linear field the
+        fluid returns) -> the displacement at every node, balance projection included.
+        Built by one LU solve with 3 Nv right-hand sides, so that a time step is one
+        product instead of a product with G and an LU solve of the larger system."""
+        m = self.mesh
+        nv3 = 3 * m.n_vertices
+        columns = self._at_dofs(np.eye(nv3).reshape(m.n_vertices, 3, nv3)).reshape(-1, nv3)
+        _, columns = remove_rigid_part(columns, self._rigid, self._rigid_modes)
+        lu, G = self._system
+        n3 = G.shape[0]
+        rhs = np.zeros((n3 + 6, nv3))
+        rhs[:n3] = G @ columns
+        u = sla.lu_solve(lu, rhs, overwrite_b=True, check_finite=False)[:n3]
+        if self.disc.order == 1:
+            u = m.edge_interpolate(u.reshape(-1, 3, nv3)).reshape(-1, nv3)
+        return u
 
     @cached_property
     def traction_operator(self):
