@@ -216,7 +216,7 @@ class ElasticCompliance:
         t = np.asarray(traction, dtype=float)
         if rotation is not None:
             t = t @ rotation  # lab -> body: R^T t, row-wise
-        if len(t) == self.mesh.n_vertices:  # the fluid's corner traction: one product
+        if len(t) == self.mesh.n_vertices and self.disc.order == 2:  # the fluid's corner traction: one product
             load = self._rigid @ self._at_dofs(t).reshape(-1)
             imb = Imbalance(load[:3].copy(), load[3:].copy())
             u = (self._corner_response @ t.reshape(-1)).reshape(-1, 3) / shear_modulus
@@ -233,10 +233,12 @@ class ElasticCompliance:
 
     @cached_property
     def _corner_response(self):
-        """Matrix (3 Nn, 3 Nv), G = 1: a body-frame corner traction (the linear field the
-        fluid returns) -> the displacement at every node, balance projection included.
-        Built by one LU solve with 3 Nv right-hand sides, so that a time step is one
-        product instead of a product with G and an LU solve of the larger system."""
+        """Matrix (3 Nn, 3 Nv), G = 1, quadratic displacement: a body-frame corner traction
+        (the linear field the fluid returns) -> the displacement at every node, balance
+        projection included.  Built by one LU solve with 3 Nv (a quarter of 3 Nn)
+        right-hand sides, so that a time step is one product instead of a product with G
+        and an LU solve of the larger system (8x fewer operations; for linear
+        displacement the two cost the same, and the generic path is kept)."""
         m = self.mesh
         nv3 = 3 * m.n_vertices
         columns = self._at_dofs(np.eye(nv3).reshape(m.n_vertices, 3, nv3)).reshape(-1, nv3)
@@ -245,10 +247,7 @@ class ElasticCompliance:
         n3 = G.shape[0]
         rhs = np.zeros((n3 + 6, nv3))
         rhs[:n3] = G @ columns
-        u = sla.lu_solve(lu, rhs, overwrite_b=True, check_finite=False)[:n3]
-        if self.disc.order == 1:
-            u = m.edge_interpolate(u.reshape(-1, 3, nv3)).reshape(-1, nv3)
-        return u
+        return sla.lu_solve(lu, rhs, overwrite_b=True, check_finite=False)[:n3]
 
     @cached_property
     def traction_operator(self):

@@ -60,6 +60,8 @@ def compliance_table(cases, repeat):
 def _built(mesh, order):
     ec = elastic_compliance(mesh, 0.3, order=order)
     ec._system
+    if order == 2:
+        ec._corner_response  # the per-step map from the fluid's corner traction
     return ec
 
 
