@@ -7,7 +7,13 @@ of every mesh node in the *body frame*.  The lab-frame surface is
 Per step (``physics.md`` section 1): the rigid mobility of the current shape gives U,
 Omega and the traction f; the elastic compliance of the reference shape turns the
 body-frame traction ``R^T f`` into the next displacement (lagged, as in the paper, or
-iterated to a fixed point); the reference body moves rigidly with (U, Omega).
+iterated to a fixed point); the reference body moves rigidly with (U, Omega).  With
+``effects.deformation_velocity`` the elastic state sets the traction instead, the fluid
+gives the surface velocity (``bemsweep.deformation``), and u is integrated in time.
+
+A run stops with a named reason rather than go on wrong: a gap the mesh cannot resolve,
+an invalid surface, a shape update that stops contracting (measured as the run goes), a
+time step past the stable one, a volume blow-up.
 
 Only the effects a scene asks for are built: no wall, no image kernels; no elasticity
 (or Ca = 0), no elastic operator; a rigid body in unbounded flow assembles its fluid
