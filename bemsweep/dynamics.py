@@ -267,6 +267,14 @@ def contraction_limit(scene):
     return min(ts.contraction_limit, bound)
 
 
+def _distinct(x, ref):
+    """``x`` with the significant digits (3 or more) that tell it from ``ref``."""
+    digits = 3
+    while digits < 8 and f"{x:.{digits}g}" == f"{ref:.{digits}g}":
+        digits += 1
+    return f"{x:.{digits}g}"
+
+
 def contraction_failure(model, contraction, gap):
     """The reason a shape update that stops contracting ends the run; it names the
     largest Ca that would contract (the contraction grows in proportion to Ca)."""
@@ -278,9 +286,10 @@ def contraction_failure(model, contraction, gap):
     else:
         why = f"time.contraction_limit = {limit:g}"
     where = (f" at the wall gap {gap:.3g} a (the traction in the gap pulls the surface in faster than "
-             f"elasticity resists)" if np.isfinite(gap) else "")
-    return (f"the shape update stops contracting (contraction {contraction:.3g} >= {limit:.3g}: {why}){where}; "
-            f"flow.capillary_number <= {model.ca * limit / contraction:.3g} would contract here")
+             f"elasticity resists)" if gap < ts.contraction_gap else "")
+    return (f"the shape update stops contracting (contraction {_distinct(contraction, limit)} >= {limit:.3g}: "
+            f"{why}){where}; flow.capillary_number < {_distinct(model.ca * limit / contraction, model.ca)} "
+            f"would contract here")
 
 
 def measure_contraction(model, state, rates):

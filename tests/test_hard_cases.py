@@ -252,7 +252,7 @@ def test_lagged_update_names_the_largest_contracting_ca():
     assert tr.attrs["status"] == "failed"
     reason = tr.attrs["reason"]
     assert "time.contraction_limit = 0.07" in reason
-    ca_ok = float(reason.split("flow.capillary_number <= ")[1].split()[0])
+    ca_ok = float(reason.split("flow.capillary_number < ")[1].split()[0])
     assert 0.05 < ca_ok < 0.1
     ok = run(scene(0.7 * ca_ok))
     assert ok.attrs["status"] == "completed" and np.nanmax(ok.contraction.values) < 0.07
