@@ -44,9 +44,8 @@ from scipy.sparse.linalg import eigs
 from bemsweep.elastic import remove_rigid_part, rigid_modes, rigid_translation_diagonal
 from bemsweep.errors import InputError
 from bemsweep.fluid import RigidBodySolver, shear_flow
-from bemsweep.kernels import blake_image_pressure
+from bemsweep.kernels import blake_image_pressure, stokeslet_pressure
 from bemsweep.operators import DEFAULT_ELEMENTS, element_type
-from bemsweep.quadrature import QuadratureOptions, density_basis, triangle_rule
 
 
 # ------------------------------------------------------------ fields between dofs and nodes
@@ -95,14 +94,7 @@ def _blake_pressure_rows(c, points, wall, out):
     at each point.  As a function of y it is -2 times the unit source flow at c."""
     P = np.empty(3)
     for q in range(points.shape[0]):
-        r0 = c[0] - points[q, 0]
-        r1 = c[1] - points[q, 1]
-        r2 = c[2] - points[q, 2]
-        inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-        k = 2.0 * inv * inv * inv
-        out[q, 0] = k * r0
-        out[q, 1] = k * r1
-        out[q, 2] = k * r2
+        stokeslet_pressure(c, points[q], out[q])
         if wall:
             blake_image_pressure(c, points[q], P)
             out[q, 0] += P[0]
@@ -147,18 +139,6 @@ def point_source(center, points, normals, wall=False, viscosity=1.0):
     return u, f
 
 
-def _basis_integrals(disc, values):
-    """int phi_a g dS (ndof, 3) for g given at the points of the mesh's degree-8 rule."""
-    ref_pts, _ = triangle_rule(8)
-    phi = np.empty((len(ref_pts), disc.dofs.shape[1]))
-    for q, (s, t) in enumerate(ref_pts):
-        density_basis(disc.order, s, t, phi[q])
-    _, _, w = disc.mesh.rule(8)
-    out = np.zeros((disc.ndof, 3))
-    np.add.at(out, disc.dofs.ravel(), np.einsum("eq,qa,eqk->eak", w, phi, values).reshape(-1, 3))
-    return out
-
-
 # ------------------------------------------------------------ the fluid under a traction
 class SurfaceVelocitySolver:
     """Surface velocity of one placed shape under a prescribed traction (lab frame).
@@ -201,8 +181,7 @@ class SurfaceVelocitySolver:
         pts, nrm, _ = self.mesh.rule(8)
         u, f = point_source(self.source, pts.reshape(-1, 3), nrm.reshape(-1, 3), self.wall, self.viscosity)
         shape = pts.shape
-        return (_basis_integrals(self.disc, f.reshape(shape)).reshape(-1),
-                _basis_integrals(self.disc, u.reshape(shape)).reshape(-1))
+        return self.disc.project(f.reshape(shape)).reshape(-1), self.disc.project(u.reshape(shape)).reshape(-1)
 
     @cached_property
     def lu(self):

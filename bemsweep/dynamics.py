@@ -307,7 +307,7 @@ def measure_contraction(model, state, rates):
     contraction = float(np.abs(u2 - u1).max() / step) if step > 0 else 0.0
     if model.wall and contraction < 1.0:
         # Aitken: the updates sum to the fixed point; does its gap still lie above the wall?
-        gap0, gap1 = model.surface(state).min_height, r1.mesh.min_height
+        gap0, gap1 = rates.mesh.min_height, r1.mesh.min_height
         limit_gap = gap1 - max(gap0 - gap1, 0.0) * contraction / (1.0 - contraction)
         if limit_gap <= 0.0:
             raise StepFailure(f"the shape update closes the gap: one update takes it from {gap0:.3g} a to "

@@ -475,16 +475,22 @@ class Discretisation:
         """The elements' polynomial maps, shared by every assembly on this mesh."""
         return map_coefficients(self.mesh.element_nodes)
 
+    def project(self, values):
+        """``int phi_a g dS`` per dof, (ndof, k), for a field g given at the points of the
+        mesh's degree-8 rule, ``values`` (Ne, Q, k)."""
+        _, _, w = self.mesh.rule(8)
+        wphi = w[:, :, None] * _basis(self.order, 8)[None]  # (Ne, Q, a)
+        k = values.shape[-1]
+        local = np.matmul(wphi.transpose(0, 2, 1), values).reshape(-1, k)  # (Ne * a, k)
+        idx = self.dofs.ravel()
+        return np.stack([np.bincount(idx, local[:, j], minlength=self.ndof) for j in range(k)], axis=1)
+
     @cached_property
     def _moments(self):
-        """``int phi_a (1, x, n) dS`` per dof, (ndof, 7), by the degree-8 rule: one
-        projection for all of :attr:`weights`, :attr:`first_moments`, :attr:`normal_weights`."""
-        pts, nrm, w = self.mesh.rule(8)
-        wphi = w[:, :, None] * _basis(self.order, 8)[None]  # (Ne, Q, a)
-        values = np.concatenate([np.ones(pts.shape[:2] + (1,)), pts, nrm], axis=2)  # (Ne, Q, 7)
-        local = np.matmul(wphi.transpose(0, 2, 1), values).reshape(-1, 7)  # (Ne * a, 7)
-        idx = self.dofs.ravel()
-        return np.stack([np.bincount(idx, local[:, k], minlength=self.ndof) for k in range(7)], axis=1)
+        """``int phi_a (1, x, n) dS`` per dof, (ndof, 7): one projection for all of
+        :attr:`weights`, :attr:`first_moments`, :attr:`normal_weights`."""
+        pts, nrm, _ = self.mesh.rule(8)
+        return self.project(np.concatenate([np.ones(pts.shape[:2] + (1,)), pts, nrm], axis=2))
 
     @property
     def weights(self):
