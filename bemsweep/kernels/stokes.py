@@ -126,46 +126,39 @@ def blake_image_pressure(x, y, out):
 
 
 @nb.njit(**_JIT)
-def _image_gradient(i, j, k, R, inv3, inv5, inv7, x3, h):
-    """``d G_img_ij / d x_k`` at the field point (height x3) for a source at height h.
-    The indices are constants where this is inlined, so the deltas fold away."""
-    d = lambda a, b: 1.0 if a == b else 0.0  # noqa: E731
-    phi2 = lambda a, b: 3.0 * R[a] * R[b] * inv5 - d(a, b) * inv3  # noqa: E731
-    phi3 = -15.0 * R[i] * R[j] * R[k] * inv7 + 3.0 * inv5 * (d(i, j) * R[k] + d(i, k) * R[j] + d(j, k) * R[i])
-    # d_k G_ij(R) = d_ij phi_k - d_jk phi_i - R_j phi_ik, phi_a = -R_a / R^3
-    dg = -R[j] * phi2(i, k) - d(i, j) * R[k] * inv3 + d(j, k) * R[i] * inv3
-    # x3 appears explicitly in the image tensor: the -delta_k3 phi_ij term
-    w = -x3 * phi3 - d(k, 2) * phi2(i, j) + d(i, 2) * phi2(j, k) - d(j, 2) * phi2(i, k)
-    return -dg - 2.0 * h * (1.0 - 2.0 * d(j, 2)) * w
-
-
-@nb.njit(**_JIT)
-def _image_stress_entry(i, j, R, n, inv3, inv5, inv7, x3, h):
-    """``sum_k T_ijk n_k``, ``T_ijk = -delta_ik P_j + d_k G_ij + d_i G_kj`` of the image system."""
-    v = 0.0
-    for k in range(3):
-        v += (_image_gradient(i, j, k, R, inv3, inv5, inv7, x3, h)
-              + _image_gradient(k, j, i, R, inv3, inv5, inv7, x3, h)) * n[k]
-    sj = -1.0 if j == 2 else 1.0
-    pj = -2.0 * R[j] * inv3 + 4.0 * h * sj * (3.0 * R[j] * R[2] * inv5 - (1.0 if j == 2 else 0.0) * inv3)
-    return v - n[i] * pj
-
-
-@nb.njit(**_JIT)
 def image_stress9(x0, x1, x2, y0, y1, y2, n0, n1, n2, eps):
-    """``sum_k T_ijk(x; y) n_k`` of the image system (field point x, source y) as a 9-tuple."""
-    R = (x0 - y0, x1 - y1, x2 + y2)
-    inv = 1.0 / np.sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2] + eps)
-    inv3 = inv * inv * inv
-    inv5 = inv3 * inv * inv
-    inv7 = inv5 * inv * inv
-    n = (n0, n1, n2)
-    c = (n, inv3, inv5, inv7, x2, y2)
-    return (
-        _image_stress_entry(0, 0, R, *c), _image_stress_entry(0, 1, R, *c), _image_stress_entry(0, 2, R, *c),
-        _image_stress_entry(1, 0, R, *c), _image_stress_entry(1, 1, R, *c), _image_stress_entry(1, 2, R, *c),
-        _image_stress_entry(2, 0, R, *c), _image_stress_entry(2, 1, R, *c), _image_stress_entry(2, 2, R, *c),
-    )
+    """``sum_k T_ijk(x; y) n_k`` of the image system (field point x, source y) as a 9-tuple.
+
+    ``T_ijk = -delta_ik P_j + d_k G_ij + d_i G_kj`` of the image tensor (the derivative of
+    :func:`blake_image9` in x, x3 explicit in it) contracted with n reduces, with
+    ``R = x - y*``, ``h = y3``, ``s = (1, 1, -1)``, to
+    ``6 R_i R_j (R.n) / R^5 + 4 h s_j [x3 phi_ijk n_k + 3 (delta_j3 R_i (R.n) - n_i R_j R_3) / R^5]``,
+    ``phi_ijk n_k = -15 R_i R_j (R.n) / R^7 + 3 (delta_ij R.n + n_j R_i + n_i R_j) / R^5``
+    (the pressure's and the gradients' 1/R^3 terms cancel).  Scalars only, so the far
+    field vectorises; tests check it against the stress identity and finite differences."""
+    R0 = x0 - y0
+    R1 = x1 - y1
+    R2 = x2 + y2
+    inv = 1.0 / np.sqrt(R0 * R0 + R1 * R1 + R2 * R2 + eps)
+    inv2 = inv * inv
+    inv5 = inv2 * inv2 * inv
+    Rn = R0 * n0 + R1 * n1 + R2 * n2
+    a = 6.0 * Rn * inv5  # free-space-like part
+    b = -15.0 * x2 * Rn * inv5 * inv2  # x3 phi_ijk n_k: the R_i R_j part
+    c = 3.0 * x2 * inv5  # and the part with one R
+    d = 3.0 * inv5
+    h4 = 4.0 * y2
+    # entry (i, j): a R_i R_j + h4 s_j [b R_i R_j + c (delta_ij Rn + n_j R_i + n_i R_j) + d (delta_j3 R_i Rn - n_i R_j R_3)]
+    e00 = a * R0 * R0 + h4 * (b * R0 * R0 + c * (Rn + 2.0 * n0 * R0) - d * n0 * R0 * R2)
+    e01 = a * R0 * R1 + h4 * (b * R0 * R1 + c * (n1 * R0 + n0 * R1) - d * n0 * R1 * R2)
+    e02 = a * R0 * R2 - h4 * (b * R0 * R2 + c * (n2 * R0 + n0 * R2) + d * (R0 * Rn - n0 * R2 * R2))
+    e10 = a * R1 * R0 + h4 * (b * R1 * R0 + c * (n0 * R1 + n1 * R0) - d * n1 * R0 * R2)
+    e11 = a * R1 * R1 + h4 * (b * R1 * R1 + c * (Rn + 2.0 * n1 * R1) - d * n1 * R1 * R2)
+    e12 = a * R1 * R2 - h4 * (b * R1 * R2 + c * (n2 * R1 + n1 * R2) + d * (R1 * Rn - n1 * R2 * R2))
+    e20 = a * R2 * R0 + h4 * (b * R2 * R0 + c * (n0 * R2 + n2 * R0) - d * n2 * R0 * R2)
+    e21 = a * R2 * R1 + h4 * (b * R2 * R1 + c * (n1 * R2 + n2 * R1) - d * n2 * R1 * R2)
+    e22 = a * R2 * R2 - h4 * (b * R2 * R2 + c * (Rn + 2.0 * n2 * R2) + d * (R2 * Rn - n2 * R2 * R2))
+    return (e00, e01, e02, e10, e11, e12, e20, e21, e22)
 
 
 @nb.njit(**_JIT)
