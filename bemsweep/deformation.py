@@ -43,9 +43,10 @@ from scipy.sparse.linalg import eigs
 
 from bemsweep.elastic import remove_rigid_part, rigid_modes, rigid_translation_diagonal
 from bemsweep.errors import InputError
-from bemsweep.fluid import RigidBodySolver, shear_flow
+from bemsweep.fluid import RigidBodySolver, cross_matrix, shear_flow
 from bemsweep.kernels import blake_image_pressure, stokeslet_pressure
-from bemsweep.operators import DEFAULT_ELEMENTS, element_type
+from bemsweep.operators import DEFAULT_ELEMENTS
+from bemsweep.timesteppers import largest_stable_dt
 
 
 # ------------------------------------------------------------ fields between dofs and nodes
@@ -74,32 +75,67 @@ def double_layer(disc, wall=False):
     """Matrix K (3 ndof, 3 ndof) at the collocation points of ``disc`` with
     ``(K v)_j(x_i) = (1/(8 pi)) PV int v_l(y) T_ljk(y, x_i) n_k(y) dS(y)``.
 
-    ``stress_flux`` integrates ``T_ljk(y, x_i) n_k`` with l (the stress component) as the
-    row and j (the point force at x_i) as the column of each 3x3 block; the double layer
-    sums over l, so every block is transposed (this matters only for the non-symmetric
-    wall image).  The principal-value self term comes from the rigid-body identity
-    K 1 = -1/2 (physics.md section 2), exact for a translation by construction.
+    The "double_layer" operator integrates ``T_ljk(y, x_i) n_k`` with j (the point force at
+    x_i) as the row and l (the stress component) as the column of each 3x3 block (the
+    transpose of "stress_flux", which matters only for the non-symmetric wall image).
+    The principal-value self term comes from the rigid-body identity K 1 = -1/2
+    (the stress identity), exact for a translation by construction.
     """
-    n = disc.ndof
-    A = disc.assemble("stress_flux", wall=wall).reshape(n, 3, n, 3)
-    K = np.ascontiguousarray(A.transpose(0, 3, 2, 1)).reshape(3 * n, 3 * n)
-    K /= 8.0 * np.pi
+    K = disc.assemble("double_layer", wall=wall)
+    K *= 1.0 / (8.0 * np.pi)
     return rigid_translation_diagonal(K, -0.5 * np.eye(3))
 
 
 # ------------------------------------------------------------ the point source at c
 @nb.njit(cache=True)
-def _blake_pressure_rows(c, points, wall, out):
-    """out[q] = P_j(c, y_q) (+ the wall image): the pressure at c of a unit point force
-    at each point.  As a function of y it is -2 times the unit source flow at c."""
+def _point_source(c, y, nrm, wall, viscosity, u, f):
+    """u' and f' of :func:`point_source` at each point (numba: a trajectory calls it every
+    evaluation at 25 points per element)."""
     P = np.empty(3)
-    for q in range(points.shape[0]):
-        stokeslet_pressure(c, points[q], out[q])
+    g = np.empty((3, 3))  # g[j, k] = d_k u_j
+    phi2 = np.empty((3, 3))
+    R = np.empty(3)
+    s = np.array([1.0, 1.0, -1.0])
+    for q in range(y.shape[0]):
+        stokeslet_pressure(c, y[q], P)
         if wall:
-            blake_image_pressure(c, points[q], P)
-            out[q, 0] += P[0]
-            out[q, 1] += P[1]
-            out[q, 2] += P[2]
+            Pw = np.empty(3)
+            blake_image_pressure(c, y[q], Pw)
+            P += Pw
+        for j in range(3):
+            u[q, j] = -0.5 * P[j]
+        r0, r1, r2 = y[q, 0] - c[0], y[q, 1] - c[1], y[q, 2] - c[2]
+        r = (r0, r1, r2)
+        inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+        inv3 = inv * inv * inv
+        inv5 = inv3 * inv * inv
+        for j in range(3):
+            for k in range(3):
+                g[j, k] = (inv3 if j == k else 0.0) - 3.0 * r[j] * r[k] * inv5
+        p = 0.0
+        if wall:
+            for k in range(3):
+                R[k] = c[k] - y[q, k] * s[k]
+            iR = 1.0 / np.sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2])
+            iR3 = iR * iR * iR
+            iR5 = iR3 * iR * iR
+            iR7 = iR5 * iR * iR
+            for j in range(3):
+                for k in range(3):
+                    phi2[j, k] = 3.0 * R[j] * R[k] * iR5 - (iR3 if j == k else 0.0)
+            for j in range(3):
+                for k in range(3):
+                    # phi3[j, 2, k]: the third derivative of 1/R
+                    d = (R[k] if j == 2 else 0.0) + (R[j] if k == 2 else 0.0) + (R[2] if j == k else 0.0)
+                    phi3 = -15.0 * R[j] * R[2] * R[k] * iR7 + 3.0 * d * iR5
+                    g[j, k] += s[k] * phi2[j, k] + 2.0 * y[q, 2] * s[j] * s[k] * phi3
+                g[j, 2] -= 2.0 * s[j] * phi2[j, 2]
+            p = 4.0 * phi2[2, 2]
+        for j in range(3):
+            acc = -p * nrm[q, j]
+            for k in range(3):
+                acc += (g[j, k] + g[k, j]) * nrm[q, k]
+            f[q, j] = viscosity * acc
 
 
 def point_source(center, points, normals, wall=False, viscosity=1.0):
@@ -112,34 +148,18 @@ def point_source(center, points, normals, wall=False, viscosity=1.0):
     its pressure p' = 4 mu phi_33(R) (from lap(y3 grad chi) = 2 grad d3 chi, chi harmonic).
     """
     y = np.ascontiguousarray(points, dtype=float)
-    c = np.asarray(center, dtype=float)
-    P = np.empty_like(y)
-    _blake_pressure_rows(c, y, bool(wall), P)
-    u = -0.5 * P
-    r = y - c
-    inv = 1.0 / np.linalg.norm(r, axis=1)
-    eye = np.eye(3)
-    grad = eye * inv[:, None, None] ** 3 - 3.0 * r[:, :, None] * r[:, None, :] * inv[:, None, None] ** 5  # d_k u_j
-    p = np.zeros(len(y))
-    if wall:
-        s = np.array([1.0, 1.0, -1.0])
-        R = c - y * s
-        iR = 1.0 / np.linalg.norm(R, axis=1)
-        phi2 = 3.0 * R[:, :, None] * R[:, None, :] * iR[:, None, None] ** 5 - eye * iR[:, None, None] ** 3
-        phi3 = -15.0 * np.einsum("qi,qj,qk->qijk", R, R, R) * iR[:, None, None, None] ** 7
-        dR = np.einsum("ij,qk->qijk", eye, R)
-        phi3 += 3.0 * (dR + dR.transpose(0, 1, 3, 2) + np.einsum("qk,ij->qkij", R, eye)) * iR[:, None, None, None] ** 5
-        # d_k of the image velocity (dR_m / dy_k = -s_k delta_mk)
-        grad += s[None, None, :] * phi2
-        grad[:, :, 2] -= 2.0 * s * phi2[:, :, 2]
-        grad += 2.0 * y[:, 2, None, None] * s[None, :, None] * s[None, None, :] * phi3[:, :, 2, :]
-        p = 4.0 * phi2[:, 2, 2]
-    strain = grad + grad.transpose(0, 2, 1)
-    f = viscosity * (np.einsum("qjk,qk->qj", strain, normals) - p[:, None] * normals)
+    u = np.empty_like(y)
+    f = np.empty_like(y)
+    _point_source(np.asarray(center, dtype=float), y, np.ascontiguousarray(normals, dtype=float), bool(wall),
+                  float(viscosity), u, f)
     return u, f
 
 
 # ------------------------------------------------------------ the fluid under a traction
+#: rule of the flux rows: degree 5 is 1% off degree 12 on a slender r = 0.3 prolate at
+#: level 1, degree 8 5e-4 (measured)
+FLUX_DEGREE = 8
+
 class SurfaceVelocitySolver:
     """Surface velocity of one placed shape under a prescribed traction (lab frame).
 
@@ -152,7 +172,7 @@ class SurfaceVelocitySolver:
     """
 
     def __init__(self, mesh, *, wall=False, viscosity=1.0, elements=DEFAULT_ELEMENTS, quadrature=None,
-                 source=None, validate=True, rigid=None):
+                 source=None, validate=True, rigid=None, lagged=None, frame=None):
         if rigid is None:
             rigid = RigidBodySolver(mesh, wall=wall, viscosity=viscosity, elements=elements, quadrature=quadrature,
                                     validate=validate)
@@ -164,6 +184,9 @@ class SurfaceVelocitySolver:
         self.viscosity = rigid.viscosity
         self.disc = rigid.disc
         self.source = mesh.centroid if source is None else np.asarray(source, dtype=float)
+        # a LaggedLU solves single right-hand sides by GMRES; frame: this body's rotation
+        self.lagged = lagged
+        self.frame = np.eye(3) if frame is None else np.asarray(frame, dtype=float)
 
     @cached_property
     def double_layer(self):
@@ -174,17 +197,21 @@ class SurfaceVelocitySolver:
         """``-(1/(8 pi mu)) int G^W f`` as a (3 ndof, 3 ndof) matrix (the rigid solver's)."""
         return self.rigid.single_layer
 
+    def single_layer_product(self, traction):
+        """``single_layer @ traction`` without the scaled copy of the operator."""
+        return self.rigid.single_layer_product(traction)
+
     @cached_property
     def flux_rows(self):
         """Rows (a, b), each (3 ndof,), of the flux condition a . v = b . f:
         a = int phi f' dS, b = int phi u' dS for the unit point source at ``source``."""
-        pts, nrm, _ = self.mesh.rule(8)
+        pts, nrm, _ = self.mesh.rule(FLUX_DEGREE)
         u, f = point_source(self.source, pts.reshape(-1, 3), nrm.reshape(-1, 3), self.wall, self.viscosity)
         shape = pts.shape
-        return self.disc.project(f.reshape(shape)).reshape(-1), self.disc.project(u.reshape(shape)).reshape(-1)
+        return (self.disc.project(f.reshape(shape), FLUX_DEGREE).reshape(-1),
+                self.disc.project(u.reshape(shape), FLUX_DEGREE).reshape(-1))
 
-    @cached_property
-    def lu(self):
+    def _factorised(self):
         """LU of [[1/2 - K, n], [a, 0]]: the normal column takes up the discrete equation's
         tiny inconsistency along its left null vector (the normal), the flux row fixes v."""
         n3 = 3 * self.disc.ndof
@@ -195,12 +222,28 @@ class SurfaceVelocitySolver:
         A[n3, :n3] = self.flux_rows[0]
         return sla.lu_factor(A, overwrite_a=True, check_finite=False)
 
+    @cached_property
+    def lu(self):
+        return self._factorised()
+
+    def _matvec(self, x):
+        """The bordered system times x, without forming it."""
+        n3 = 3 * self.disc.ndof
+        out = np.empty_like(x)
+        out[:n3] = 0.5 * x[:n3] - self.double_layer @ x[:n3] + self.disc.target_normals.reshape(-1) * x[n3]
+        out[n3] = self.flux_rows[0] @ x[:n3]
+        return out
+
     def solve(self, traction, ambient):
-        """v (3 ndof, k) for flat tractions (3 ndof, k) and ambient velocities (3 ndof, k)."""
+        """v (3 ndof, k) for flat tractions (3 ndof, k) and ambient velocities (3 ndof, k):
+        one column by GMRES on the lagged LU when there is one, else the direct LU."""
         n3 = 3 * self.disc.ndof
         rhs = np.empty((n3 + 1,) + traction.shape[1:])
-        rhs[:n3] = ambient + self.single_layer @ traction
+        rhs[:n3] = ambient + self.single_layer_product(traction)
         rhs[n3] = self.flux_rows[1] @ traction
+        if self.lagged is not None and rhs.ndim == 2 and rhs.shape[1] == 1:
+            x = self.lagged.solve(self._matvec, lambda: (*self._factorised(), 0), rhs[:, 0], self.frame)
+            return x[:n3, None]
         return sla.lu_solve(self.lu, rhs, check_finite=False)[:n3]
 
     def surface_velocity(self, traction, ambient=None, shear_rate=1.0):
@@ -214,49 +257,6 @@ class SurfaceVelocitySolver:
         return self.solve(f, np.asarray(ambient, dtype=float).reshape(-1)).reshape(-1, 3)
 
 
-# ------------------------------------------------------------ explicit stability
-def _ab2_amplification(z):
-    """Largest root modulus of zeta^2 - (1 + 3z/2) zeta + z/2 = 0."""
-    return np.abs(np.roots([1.0, -(1.0 + 1.5 * z), 0.5 * z])).max()
-
-
-#: |amplification| of one step of each scheme on y' = lambda y, as a function of z = lambda dt
-AMPLIFICATION = {
-    "euler": lambda z: abs(1.0 + z),
-    "rk2": lambda z: abs(1.0 + z + 0.5 * z * z),  # Heun
-    "ab2": _ab2_amplification,
-}
-
-
-def largest_stable_dt(eigenvalues, scheme="euler", tolerance=1e-8):
-    """Largest dt for which every eigenvalue's z = lambda dt lies in the scheme's region
-    of absolute stability.  On the negative real axis that is dt = 2/|lambda| (euler,
-    rk2) and 1/|lambda| (ab2); off it, the first exit along the ray of each lambda is
-    found by a scan and bisection.  Eigenvalues within ``tolerance`` of the spectral
-    radius of zero (the gauge modes) are ignored; a growing mode gives 0."""
-    try:
-        amp = AMPLIFICATION[scheme]
-    except KeyError:
-        raise InputError(f"time.scheme = {scheme!r}: no stability region for it ({', '.join(AMPLIFICATION)})") from None
-    lam = np.asarray(eigenvalues, dtype=complex)
-    rho = np.abs(lam).max()
-    best = np.inf
-    for z in lam[np.abs(lam) > tolerance * rho]:
-        if z.real >= 0.0:
-            return 0.0
-        taus = np.linspace(0.0, 4.0, 401)[1:] / abs(z)
-        stable = np.array([amp(t * z) <= 1.0 + 1e-12 for t in taus])
-        if stable.all():
-            continue
-        hi = taus[np.argmin(stable)]
-        lo = hi - taus[0]
-        for _ in range(50):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if amp(mid * z) <= 1.0 + 1e-12 else (lo, mid)
-        best = min(best, lo)
-    return best
-
-
 # ------------------------------------------------------------ the deformation rate
 @dataclass(frozen=True)
 class DeformationRate:
@@ -264,24 +264,34 @@ class DeformationRate:
 
     velocity: np.ndarray  # U (3,), lab frame: of the body point c + R X_c
     angular_velocity: np.ndarray  # Omega (3,), lab frame
-    displacement_rate: np.ndarray  # u_dot (Nn, 3), body frame, C u_dot = 0
-    traction: np.ndarray  # (ndof, 3) lab frame, the balanced elastic traction on the fluid dofs
-    surface_velocity: np.ndarray  # (ndof, 3) lab frame
+    traction_rate: np.ndarray  # t_dot (3 Nv,), body frame, corner values: the state's rate
+    displacement_rate: np.ndarray  # u_dot = C t_dot / G (Nn, 3), body frame, at every node
+    traction: np.ndarray  # (Nv, 3) lab frame, the balanced elastic traction on the fluid's corners
+    surface_velocity: np.ndarray  # (Nv, 3) lab frame
     imbalance: float  # |net force, torque| of the elastic traction on the placed shape, removed
 
 
 class DeformationModel:
-    """The deformation-velocity coupling of one particle.
+    """The deformation-velocity coupling of one particle, in the split's own spaces.
 
-    ``compliance`` is the body's :class:`ElasticCompliance` (reference shape in the body
-    frame); ``shear_modulus`` G in units of mu gamma_dot (= 1/Ca).  A state is
-    (centroid c, rotation R body -> lab, displacement u (Nn, 3) body frame); its surface
-    is x = c + R (X + u).  ``elements`` (the fluid's) defaults to the density order of
-    the compliance: a linear velocity cannot move a quadratic displacement consistently,
-    and the elastic traction of its kinks at the edge nodes is a spurious stiff load.
+    The elastic state is the body-frame traction t at the mesh corners (linear, the
+    fluid's density space); the displacement at every node is its elastic response
+    u = C t / G (C: the compliance's corner response, quadratic displacement for
+    ``elastic_order`` 2), so the shape is as smooth as the split's.  The fluid solves the
+    direct equation at linear density for the velocity v at the corners; its body-frame
+    rate splits as R^T v = U + Omega x (X + u - X_c) + C_cc t_dot / G (C_cc: C's corner
+    rows), with t_dot balanced (B t_dot = 0), which gives the rigid motion and t_dot.
+    A piecewise-linear displacement would instead kink at every edge, and its elastic
+    traction would load the fluid with spurious stiff modes.
+
+    ``compliance`` is the body's :class:`ElasticCompliance` (reference shape, body
+    frame); ``shear_modulus`` G in units of mu gamma_dot (= 1/Ca).  A state is (centroid
+    c, rotation R body -> lab, displacement u (Nn, 3) body frame, in the range of C);
+    its surface is x = c + R (X + u).  ``lagged``: a :class:`LaggedLU` for the fluid's
+    single right-hand sides along a trajectory.
     """
 
-    def __init__(self, compliance, shear_modulus, *, wall=False, viscosity=1.0, elements=None, quadrature=None):
+    def __init__(self, compliance, shear_modulus, *, wall=False, viscosity=1.0, quadrature=None, lagged=None):
         if not shear_modulus > 0:
             raise InputError(f"shear modulus {shear_modulus!r}: must be > 0 (Ca = 0 is a rigid body)")
         self.compliance = compliance
@@ -289,83 +299,116 @@ class DeformationModel:
         self.shear_modulus = float(shear_modulus)
         self.wall = bool(wall)
         self.viscosity = float(viscosity)
-        if elements is None:
-            curved = compliance.mesh.curved
-            elements = {1: "curved_linear" if curved else "flat_linear", 2: "curved_quadratic"}[compliance.disc.order]
-        self.elements = elements
+        self.elements = "curved_linear" if compliance.mesh.curved else "flat_linear"
         self.quadrature = quadrature
+        self.lagged = lagged
 
     def surface(self, centroid, rotation, displacement):
         return self.body.moved(np.asarray(centroid, float) + (self.body.nodes + displacement) @ np.asarray(rotation).T)
 
-    def fluid(self, mesh, validate=True):
+    def fluid(self, mesh, validate=True, frame=None):
         return SurfaceVelocitySolver(mesh, wall=self.wall, viscosity=self.viscosity, elements=self.elements,
-                                     quadrature=self.quadrature, validate=validate)
+                                     quadrature=self.quadrature, validate=validate, lagged=self.lagged, frame=frame)
 
-    # ------------------------------------------------------------ linear pieces, batched over columns
-    def _traction(self, fluid, rotation, u_dofs):
-        """Balanced lab traction (3 nf, k) on the fluid dofs of body displacements (3 nd, k)
-        at the compliance dofs, and the removed imbalance (6, k)."""
+    # ------------------------------------------------------------ the elastic state at the corners
+    @cached_property
+    def _corner_system(self):
+        """C (3 Nn, 3 Nv), G = 1, and the LU of [[C_cc, M0], [B, 0]]: C_cc the corner rows of
+        C, M0 the reference rigid modes at the corners (the rotations about X_c), B (6, 3 Nv)
+        the balance of a corner traction (the functionals C's own projection uses)."""
         ec = self.compliance
-        k = u_dofs.shape[1]
-        t = (self.shear_modulus * ec.traction_operator) @ u_dofs
-        t = from_nodes(fluid.mesh, fluid.disc.order, to_nodes(self.body, ec.disc.order, t.reshape(-1, 3, k)))
-        f = np.einsum("ij,njk->nik", rotation, t).reshape(-1, k)
-        # the linear model balances t on the reference shape; the fluid needs it force-
-        # and torque-free on the placed one, else the body drifts by O(Ca) spuriously
+        C = ec.corner_response
+        nv3 = 3 * self.body.n_vertices
+        B = ec.corner_balance
+        M0 = rigid_modes(self.body.vertices, ec.center)
+        A = np.zeros((nv3 + 6, nv3 + 6))
+        A[:nv3, :nv3] = C[:nv3]
+        A[:nv3, nv3:] = M0
+        A[nv3:, :nv3] = B
+        return C, sla.lu_factor(A, check_finite=False)
+
+    def traction_displacement(self, traction):
+        """Node displacement (Nn, 3) of a body-frame corner traction (3 Nv,) or (3 Nv, k)
+        -> (3 Nn, k): u = C t / G."""
+        C, _ = self._corner_system
+        u = C @ traction / self.shear_modulus
+        return u.reshape(-1, 3) if np.ndim(traction) == 1 else u
+
+    def elastic_traction(self, displacement):
+        """The balanced body-frame corner traction (3 Nv,) whose response is ``displacement``
+        (Nn, 3) (in the range of C; its corner values decide)."""
+        _, lu = self._corner_system
+        nv3 = 3 * self.body.n_vertices
+        rhs = np.zeros(nv3 + 6)
+        rhs[:nv3] = self.shear_modulus * np.asarray(displacement, float)[: self.body.n_vertices].reshape(-1)
+        return sla.lu_solve(lu, rhs, check_finite=False)[:nv3]
+
+    def _split(self, displacement, w):
+        """Body-frame corner velocities w (3 Nv, k) -> rigid (6, k) (U, Omega, body frame)
+        and t_dot (3 Nv, k): C_cc t_dot / G + M(u) (U, Omega) = w, B t_dot = 0, with M(u) the
+        rigid modes of the deformed corners.  M(u) = M0 + D(u), D in the rotation columns
+        only: one LU of the reference system and a 6x6 correction (Woodbury)."""
+        _, lu = self._corner_system
+        nv = self.body.n_vertices
+        nv3 = 3 * nv
+        k = w.shape[1]
+        D = np.zeros((nv3 + 6, 6))
+        D[:nv3, 3:] = -cross_matrix(np.asarray(displacement, float)[:nv]).reshape(nv3, 3)  # e_k x u
+        rhs = np.zeros((nv3 + 6, k))
+        rhs[:nv3] = w
+        x0 = sla.lu_solve(lu, rhs, check_finite=False)
+        Z = sla.lu_solve(lu, D, check_finite=False)
+        coef = np.linalg.solve(np.eye(6) + Z[nv3:], x0[nv3:])
+        x = x0 - Z @ coef
+        return coef, self.shear_modulus * x[:nv3]
+
+    def _traction(self, fluid, rotation, t_body):
+        """Balanced lab traction (3 Nv, k) on the fluid's corners of body-frame corner
+        tractions (3 Nv, k), and the removed imbalance (6, k)."""
+        k = t_body.shape[1]
+        f = np.einsum("ij,njk->nik", rotation, t_body.reshape(-1, 3, k)).reshape(-1, k)
+        # the traction is balanced on the reference shape; the fluid needs it force- and
+        # torque-free on the placed one, else the body drifts by O(Ca) spuriously
         C, _ = fluid.disc.rigid_functionals(fluid.source)
         load, f = remove_rigid_part(f, C, rigid_modes(fluid.disc.targets, fluid.source))
         return f, load
 
-    def _split(self, rotation, displacement, v):
-        """Lab velocities (3 nf, k) on the fluid dofs -> rigid (6, k) body-frame (U, Omega)
-        and the body-frame rate (3 nd, k) at the compliance dofs, in its gauge."""
-        ec = self.compliance
+    def _body_velocity(self, rotation, v):
         k = v.shape[1]
-        order = element_type(self.elements)[1]
-        w = np.einsum("ji,njk->nik", rotation, v.reshape(-1, 3, k))  # R^T v
-        w = from_nodes(self.body, ec.disc.order, to_nodes(self.body, order, w)).reshape(-1, k)
-        # the rigid motions of the *deformed* body: e_k and e_k x (X + u - X_c)
-        modes = rigid_modes(from_nodes(self.body, ec.disc.order, self.body.nodes + displacement), ec.center)
-        return remove_rigid_part(w, ec.constraints, modes)
-
-    def _dofs(self, displacement):
-        return from_nodes(self.body, self.compliance.disc.order, np.asarray(displacement, float)).reshape(-1, 1)
+        return np.einsum("ji,njk->nik", rotation, v.reshape(-1, 3, k)).reshape(-1, k)  # R^T v
 
     # ------------------------------------------------------------ evaluations
     def rate(self, centroid, rotation, displacement, shear_rate=1.0, ambient=None, fluid=None):
-        """:class:`DeformationRate` of a state in the ambient shear (or ``ambient`` (nf, 3)
-        at the fluid dofs, lab frame).  ``fluid``: a :class:`SurfaceVelocitySolver` on
-        this state's surface, to reuse its LU."""
+        """:class:`DeformationRate` of a state in the ambient shear (or ``ambient`` (Nv, 3)
+        at the corners, lab frame).  ``fluid``: a :class:`SurfaceVelocitySolver` on this
+        state's surface, to reuse its operators."""
         R = np.asarray(rotation, float)
         if fluid is None:
-            fluid = self.fluid(self.surface(centroid, R, displacement))
+            fluid = self.fluid(self.surface(centroid, R, displacement), frame=R)
         if ambient is None:
             ambient = shear_flow(fluid.disc.targets, shear_rate)
-        f, load = self._traction(fluid, R, self._dofs(displacement))
+        f, load = self._traction(fluid, R, self.elastic_traction(displacement)[:, None])
         v = fluid.solve(f, np.asarray(ambient, float).reshape(-1, 1))
-        coef, udot = self._split(R, displacement, v)
-        udot = to_nodes(self.body, self.compliance.disc.order, udot.reshape(-1, 3))
+        coef, tdot = self._split(displacement, self._body_velocity(R, v))
         scale = np.abs(f).max() * fluid.disc.weights.sum() + 1e-300
-        return DeformationRate(R @ coef[:3, 0], R @ coef[3:, 0], udot, f.reshape(-1, 3), v.reshape(-1, 3),
-                               float(np.abs(load).max() / scale))
+        return DeformationRate(R @ coef[:3, 0], R @ coef[3:, 0], tdot[:, 0], self.traction_displacement(tdot[:, 0]),
+                               f.reshape(-1, 3), v.reshape(-1, 3), float(np.abs(load).max() / scale))
 
     def jacobian(self, centroid, rotation, displacement, fluid=None):
-        """Matrix (3 nf, 3 nf) on the fluid dofs whose nonzero eigenvalues are those of the
-        linear map u -> u_dot at this state's shape (the elastic relaxation; the ambient
-        flow and the shape's own dependence on u, both O(gamma_dot), are left out).
-        The map is X Y with Y: u -> v (nodes to fluid dofs) and X: v -> u_dot; this is
-        Y X, of the fluid's smaller size."""
+        """Matrix (3 Nv, 3 Nv): the linear map t -> t_dot of the elastic relaxation at this
+        state's shape (the ambient flow and the shape's own dependence on t, both
+        O(gamma_dot), left out).  Its nonzero eigenvalues are the relaxation rates."""
         R = np.asarray(rotation, float)
         if fluid is None:
-            fluid = self.fluid(self.surface(centroid, R, displacement))
-        n3 = 3 * fluid.disc.ndof
-        _, X = self._split(R, displacement, np.eye(n3))
-        f, _ = self._traction(fluid, R, X)
-        return fluid.solve(f, np.zeros_like(f))
+            fluid = self.fluid(self.surface(centroid, R, displacement), frame=R)
+        n3 = 3 * self.body.n_vertices
+        f, _ = self._traction(fluid, R, np.eye(n3))
+        v = sla.lu_solve(fluid.lu, np.vstack([fluid.single_layer_product(f), fluid.flux_rows[1] @ f]),
+                         check_finite=False)[:n3]
+        return self._split(displacement, self._body_velocity(R, v))[1]
 
     def spectrum(self, centroid, rotation, displacement, count=None, fluid=None):
-        """Eigenvalues (rates, units gamma_dot) of the relaxation u -> u_dot: all of them
+        """Eigenvalues (rates, units gamma_dot) of the relaxation t -> t_dot: all of them
         (dense), or the ``count`` largest in magnitude (Arnoldi, ARPACK), which are the
         ones that limit an explicit step when the spectrum lies near the negative axis."""
         J = self.jacobian(centroid, rotation, displacement, fluid)
@@ -376,7 +419,7 @@ class DeformationModel:
                     return_eigenvectors=False)
 
     def largest_stable_dt(self, centroid, rotation, displacement, scheme="euler", count=8, fluid=None):
-        """Largest stable explicit step (units 1/gamma_dot) of u_dot on this state, for a
-        scheme of :data:`AMPLIFICATION` (see :func:`largest_stable_dt`), from the
+        """Largest stable step (units 1/gamma_dot) of an explicit scheme on the relaxation
+        of this state (see :func:`bemsweep.timesteppers.largest_stable_dt`), from the
         ``count`` largest eigenvalues (None: all)."""
         return largest_stable_dt(self.spectrum(centroid, rotation, displacement, count, fluid), scheme)

@@ -25,6 +25,8 @@ from functools import cached_property
 
 import numpy as np
 
+import scipy.linalg as sla
+
 from bemsweep.deformation import DeformationModel
 from bemsweep.elastic import elastic_compliance
 from bemsweep.errors import InputError, MeshError
@@ -32,25 +34,7 @@ from bemsweep.fluid import LaggedLU, RigidBodySolver, shear_flow
 from bemsweep.geometry import ellipsoid_mesh, inclination_rotation, spheroid_semi_axes
 from bemsweep.geometry.metrics import gap_element_size, max_edge_strain, taylor_deformation
 from bemsweep.operators import element_type
-
-SCHEMES = {}
-
-
-def register_scheme(name, order, lagged_contraction=1.0):
-    """Add a time-stepper ``step(model, state, rates, dt, previous) -> (state, imbalance)``:
-    ``rates`` are those of ``state``, ``previous`` those of the step before (or None),
-    ``imbalance`` the relative traction imbalance its elastic solve removed.
-    ``lagged_contraction``: the largest contraction of the shape update u -> F(u) for
-    which the scheme's lagged shape update stays stable."""
-
-    def deco(fun):
-        fun.order = order
-        fun.lagged_contraction = lagged_contraction
-        SCHEMES[name] = fun
-        return fun
-
-    return deco
-
+from bemsweep.timesteppers import ROS2_GAMMA, SCHEMES
 
 def rotation_matrix(rotvec):
     """Rodrigues: rotation by |w| about w/|w| (radians)."""
@@ -98,6 +82,7 @@ class Rates:
     mesh: object  # the lab-frame surface it was solved on
     displacement_rate: np.ndarray | None = None  # du/dt (body frame), with the deformation velocity
     imbalance: float = 0.0  # relative traction imbalance removed, with the deformation velocity
+    traction_rate: np.ndarray | None = None  # dt/dt of the elastic corner traction, with the deformation velocity
 
 
 class StepFailure(Exception):
@@ -114,7 +99,9 @@ class ParticleModel:
         self.wall = scene.has_wall
         self.ca = scene.flow.capillary_number if scene.is_elastic else 0.0
         self.deformation_velocity = bool(self.ca) and scene.effects.deformation_velocity
-        self.fluid_lu = LaggedLU()  # an earlier step's fluid LU preconditions the next solves
+        self.scheme = SCHEMES[scene.time_scheme]
+        # an earlier step's fluid LU preconditions the next solves (one per system kind)
+        self.fluid_lu = LaggedLU()
 
     # ------------------------------------------------------------ pieces built once
     @cached_property
@@ -124,7 +111,7 @@ class ParticleModel:
     @cached_property
     def deformation(self):
         """The deformation-velocity coupling; its fluid elements match the displacement's order."""
-        return DeformationModel(self.compliance, 1.0 / self.ca, wall=self.wall)
+        return DeformationModel(self.compliance, 1.0 / self.ca, wall=self.wall, lagged=self.fluid_lu)
 
     @cached_property
     def body_solver(self):
@@ -184,8 +171,9 @@ class ParticleModel:
             raise StepFailure(f"invalid surface after the update: {exc}") from None
         if self.deformation_velocity:
             r = self.deformation.rate(state.centroid, R, state.displacement,
-                                      fluid=self.deformation.fluid(mesh, validate=False))
-            return Rates(r.velocity, r.angular_velocity, None, mesh, r.displacement_rate, r.imbalance)
+                                      fluid=self.deformation.fluid(mesh, validate=False, frame=R))
+            return Rates(r.velocity, r.angular_velocity, None, mesh, r.displacement_rate, r.imbalance,
+                         r.traction_rate)
         solver = RigidBodySolver(mesh, wall=self.wall, elements=self.scene.mesh.elements, center=state.centroid,
                                  validate=False, lagged=self.fluid_lu, frame=R)
         m = solver.mobility()
@@ -212,58 +200,42 @@ class ParticleModel:
         """With the deformation velocity, the largest stable step of the scheme on the
         elastic relaxation of this state (explicit in u: rates ~ G / mu)."""
         return self.deformation.largest_stable_dt(state.centroid, state.rotation, state.displacement,
-                                                  scheme=self.scene.time.scheme)
+                                                  scheme=self.scene.time_scheme)
+
+    # ------------------------------------------------------------ the linearly implicit step
+    def relaxation_solve(self, dt, vector):
+        """W^-1 vector, W = I - gamma dt J, J the elastic relaxation t -> t_dot of the
+        first state of the run (rotated with the body: J is a body-frame map).  Frozen:
+        the scheme is a W-method, second order for any J, and stable while J misjudges
+        the stiffness by less than a factor ~6.8 (bemsweep.timesteppers.Rosenbrock2)."""
+        key = float(dt)
+        if self._relaxation_lu is None or self._relaxation_lu[0] != key:
+            J = self.relaxation_jacobian
+            W = np.eye(len(J)) - ROS2_GAMMA * dt * J
+            self._relaxation_lu = (key, sla.lu_factor(W, overwrite_a=True, check_finite=False))
+        return sla.lu_solve(self._relaxation_lu[1], vector, check_finite=False)
+
+    _relaxation_lu = None
+
+    @cached_property
+    def relaxation_jacobian(self):
+        state = self.initial_state()
+        return self.deformation.jacobian(state.centroid, state.rotation, state.displacement)
+
+    def traction_displacement(self, traction_rate):
+        """The node displacement (Nn, 3) of a corner-traction increment (the state's coordinate)."""
+        return self.deformation.traction_displacement(traction_rate)
 
     def move(self, state, velocity, angular_velocity, dt, displacement):
         return State(state.time + dt, state.centroid + dt * np.asarray(velocity),
                      rotation_matrix(dt * np.asarray(angular_velocity)) @ state.rotation, displacement)
 
 
-# ------------------------------------------------------------ time-steppers
-@register_scheme("euler", order=1)
-def euler(model, state, rates, dt, previous):
-    u, imbalance = model.new_displacement(state, dt, rates.traction_body, rates.displacement_rate, rates)
-    return model.move(state, rates.velocity, rates.angular_velocity, dt, u), imbalance
-
-
-def _blend(a, wa, b, wb):
-    return None if a is None else wa * a + wb * b
-
-
-@register_scheme("ab2", order=2, lagged_contraction=1.0 / 3.0)
-def ab2(model, state, rates, dt, previous):
-    """Adams-Bashforth 2 on (c, R); the first step is Euler.  The extrapolated traction
-    makes the shape error obey e+ = 2 J e - J e-: an eigenvalue -1/3 of J gives a root -1."""
-    if previous is None:
-        return euler(model, state, rates, dt, None)
-    U = 1.5 * rates.velocity - 0.5 * previous.velocity
-    W = 1.5 * rates.angular_velocity - 0.5 * previous.angular_velocity
-    # the shape at t + dt wants the traction at t + dt: extrapolate the body-frame
-    # traction linearly, else a rotating body's shape lags by Omega dt
-    u, imbalance = model.new_displacement(state, dt, _blend(rates.traction_body, 2.0, previous.traction_body, -1.0),
-                                          _blend(rates.displacement_rate, 1.5, previous.displacement_rate, -0.5), rates)
-    return model.move(state, U, W, dt, u), imbalance
-
-
-@register_scheme("rk2", order=2)
-def rk2(model, state, rates, dt, previous):
-    """Heun: an Euler predictor, then the trapezoid of both rates; the displacement comes
-    from the predictor's traction (the shape nearer the end of the step)."""
-    u_pred, _ = model.new_displacement(state, dt, rates.traction_body, rates.displacement_rate, rates)
-    pred = model.move(state, rates.velocity, rates.angular_velocity, dt, u_pred)
-    r2 = model.rates(pred)
-    U = 0.5 * (rates.velocity + r2.velocity)
-    W = 0.5 * (rates.angular_velocity + r2.angular_velocity)
-    u, imbalance = model.new_displacement(state, dt, r2.traction_body,
-                                          _blend(rates.displacement_rate, 0.5, r2.displacement_rate, 0.5), r2)
-    return model.move(state, U, W, dt, u), imbalance
-
-
 def contraction_limit(scene):
     """The contraction beyond which the run stops: the user's limit, or less where the
     lagged update of the time scheme needs it."""
     ts = scene.time
-    bound = SCHEMES[ts.scheme].lagged_contraction if not ts.fixed_point_iterations else 1.0
+    bound = SCHEMES[scene.time_scheme].lagged_contraction if not ts.fixed_point_iterations else 1.0
     return min(ts.contraction_limit, bound)
 
 
@@ -281,7 +253,7 @@ def contraction_failure(model, contraction, gap):
     ts = model.scene.time
     limit = contraction_limit(model.scene)
     if limit < ts.contraction_limit:
-        why = (f"time.scheme = {ts.scheme} keeps the lagged shape update stable only below {limit:.3g}; "
+        why = (f"time.scheme = {model.scene.time_scheme} keeps the lagged shape update stable only below {limit:.3g}; "
                f"euler and rk2 up to 1")
     else:
         why = f"time.contraction_limit = {limit:g}"
@@ -379,7 +351,7 @@ def simulate(scene, progress=None, save_shapes=0):
     model = ParticleModel(scene)
     ts = scene.time
     state = model.initial_state()
-    step = SCHEMES[ts.scheme]
+    step = model.scheme
     n_steps = int(round(ts.t_end / ts.dt))
     rec = Record.empty()
     shapes = []
@@ -398,15 +370,15 @@ def simulate(scene, progress=None, save_shapes=0):
                 rates = model.rates(state)
             if not (np.all(np.isfinite(rates.velocity)) and np.all(np.isfinite(rates.angular_velocity))):
                 raise StepFailure(f"non-finite velocity at t = {state.time:.4g}")
-            if k == 0 and model.deformation_velocity:
+            if k == 0 and model.deformation_velocity and not step.implicit:
                 dt_max = model.largest_stable_dt(state)
                 if ts.dt > STABLE_FRACTION * dt_max:
                     raise StepFailure(
                         f"time.dt = {ts.dt:g} is above the largest stable step {dt_max:.3g} of time.scheme = "
-                        f"{ts.scheme} on the elastic relaxation that effects.deformation_velocity makes explicit "
-                        f"(fastest rate ~ (1 + nu) / (2 (1 - 2 nu) Ca)); allowed: time.dt <= "
-                        f"{STABLE_FRACTION * dt_max:.3g} (a {100 * (1 - STABLE_FRACTION):.0f}% margin for the "
-                        f"changing shape)")
+                        f"{step.name} on the elastic relaxation (fastest rate ~ (1 + nu) / (2 (1 - 2 nu) Ca)); "
+                        f"allowed: time.dt <= {STABLE_FRACTION * dt_max:.3g} (a {100 * (1 - STABLE_FRACTION):.0f}% "
+                        f"margin for the changing shape), or time.scheme = ros2 (linearly implicit, the default "
+                        f"with effects.deformation_velocity)")
             mesh = rates.mesh if rates.mesh is not None else model.surface(state)
             volume = mesh.volume
             if abs(volume / model.volume0 - 1.0) > ts.volume_tolerance:

@@ -219,7 +219,7 @@ class ElasticCompliance:
         if len(t) == self.mesh.n_vertices and self.disc.order == 2:  # the fluid's corner traction: one product
             load = self._rigid @ self._at_dofs(t).reshape(-1)
             imb = Imbalance(load[:3].copy(), load[3:].copy())
-            u = (self._corner_response @ t.reshape(-1)).reshape(-1, 3) / shear_modulus
+            u = (self.corner_response @ t.reshape(-1)).reshape(-1, 3) / shear_modulus
         else:
             t_bal, imb = self.balance(self._at_dofs(t))
             u = self.solve(t_bal.reshape(-1)).reshape(-1, 3) / shear_modulus
@@ -232,22 +232,37 @@ class ElasticCompliance:
 
 
     @cached_property
-    def _corner_response(self):
-        """Matrix (3 Nn, 3 Nv), G = 1, quadratic displacement: a body-frame corner traction
-        (the linear field the fluid returns) -> the displacement at every node, balance
-        projection included.  Built by one LU solve with 3 Nv (a quarter of 3 Nn)
-        right-hand sides, so that a time step is one product instead of a product with G
-        and an LU solve of the larger system (8x fewer operations; for linear
-        displacement the two cost the same, and the generic path is kept)."""
+    def _corner_columns(self):
+        """A corner field (3 Nv,) at the dofs: (3 ndof, 3 Nv)."""
         m = self.mesh
         nv3 = 3 * m.n_vertices
-        columns = self._at_dofs(np.eye(nv3).reshape(m.n_vertices, 3, nv3)).reshape(-1, nv3)
-        _, columns = remove_rigid_part(columns, self._rigid, self._rigid_modes)
+        return self._at_dofs(np.eye(nv3).reshape(m.n_vertices, 3, nv3)).reshape(-1, nv3)
+
+    @cached_property
+    def corner_balance(self):
+        """Rows B (6, 3 Nv): the net force and torque (about the centroid) of a body-frame
+        corner traction, as :attr:`corner_response` measures them before removing them."""
+        return self._rigid @ self._corner_columns
+
+    @cached_property
+    def corner_response(self):
+        """Matrix C (3 Nn, 3 Nv), G = 1: a body-frame corner traction (the linear field the
+        fluid returns) -> the displacement at every node, balance projection included.
+        Built by one LU solve with 3 Nv right-hand sides (a quarter of 3 Nn for quadratic
+        displacement), so that a step of the split is one product instead of a product
+        with G and an LU solve of the larger system (8x fewer operations; for linear
+        displacement the two cost the same, and the split keeps the generic path)."""
+        m = self.mesh
+        nv3 = 3 * m.n_vertices
+        _, columns = remove_rigid_part(self._corner_columns, self._rigid, self._rigid_modes)
         lu, G = self._system
         n3 = G.shape[0]
         rhs = np.zeros((n3 + 6, nv3))
         rhs[:n3] = G @ columns
-        return sla.lu_solve(lu, rhs, overwrite_b=True, check_finite=False)[:n3]
+        u = sla.lu_solve(lu, rhs, overwrite_b=True, check_finite=False)[:n3]
+        if self.disc.order == 1:
+            u = m.edge_interpolate(u.reshape(m.n_vertices, 3, nv3)).reshape(-1, nv3)
+        return u
 
     @cached_property
     def traction_operator(self):

@@ -85,20 +85,23 @@ def gmres(matvec, precondition, b, x0, tol, max_iterations):
 
 
 class LaggedLU:
-    """The LU of an earlier shape's bordered mobility system, to precondition the next
-    shapes' (a time stepper's body moves and deforms a little per step).
+    """The LU of an earlier shape's bordered system, to precondition the next shapes'
+    (a time stepper's body moves and deforms a little per step).  One per system kind:
+    the rigid mobility problem and the direct equation of the full coupling each keep
+    their own.
 
-    The free-space operator turns with the body (its blocks go as Q G Q^T for a rotation
-    Q), so the LU is applied in the frame it was factorised in.  GMRES then needs a few
-    iterations to ``tol``; when it needs more than ``refactor_after``, the current
-    system is factorised and replaces the old one (only its LU arrays are kept).
+    The free-space operators turn with the body (their blocks go as Q A Q^T for a
+    rotation Q), so the LU is applied in the frame it was factorised in.  GMRES then
+    needs a few iterations to ``tol``; when it needs more than ``refactor_after``, the
+    current system is factorised and replaces the old one (only its LU arrays are kept).
+    A solution vector is 3-vectors followed by one scalar (a multiplier).
     """
 
     def __init__(self, tol=1e-12, refactor_after=8, max_iterations=30):
         self.tol = tol
         self.refactor_after = refactor_after
         self.max_iterations = max_iterations
-        self.lu = None
+        self.lu = None  # (lu, piv, trans) of the factorised system
         self.frame = None  # rotation (body -> lab) of the factorised system
         self.solves = 0
         self.factorisations = 0
@@ -112,10 +115,32 @@ class LaggedLU:
         y[:-1].reshape(-1, 3)[:] = x[:-1].reshape(-1, 3) @ Q.T
         return y
 
+    def _lu_solve(self, v):
+        lu, piv, trans = self.lu
+        return sla.lu_solve((lu, piv), v, trans=trans, check_finite=False)
+
     def precondition(self, frame, v):
         """``M_now^{-1} v`` from the old LU: rotate into the old frame, solve, rotate back."""
-        x = sla.lu_solve(self.lu, self.rotated(v, frame, self.frame), trans=1, check_finite=False)
-        return self.rotated(x, self.frame, frame)
+        return self.rotated(self._lu_solve(self.rotated(v, frame, self.frame)), self.frame, frame)
+
+    def solve(self, matvec, factorise, rhs, frame):
+        """x with A x = rhs for the current system A (its ``matvec``), by GMRES on the
+        lagged LU; ``factorise()`` -> (lu, piv, trans) of A, called when there is no
+        LU of this size yet or GMRES slowed down (A then becomes the preconditioner)."""
+        self.solves += 1
+        x = its = None
+        if self.lu is not None and len(self.lu[1]) == len(rhs):
+            fits = self.last is not None and len(self.last[0]) == len(rhs)
+            x0 = self.rotated(*self.last, frame) if fits else np.zeros_like(rhs)
+            x, its = gmres(matvec, lambda v: self.precondition(frame, v), rhs, x0, self.tol, self.max_iterations)
+            self.iterations += its
+        if x is None or its > self.refactor_after:
+            self.lu, self.frame = factorise(), frame.copy()
+            self.factorisations += 1
+            if x is None:
+                x = self._lu_solve(rhs)
+        self.last = (x, frame.copy())
+        return x
 
 
 @dataclass(frozen=True)
@@ -168,6 +193,10 @@ class RigidBodySolver:
     def single_layer(self):
         """``-(1/(8 pi mu)) int G^W phi_a`` as a (3 ndof, 3 ndof) matrix."""
         return self._operator * self._scale
+
+    def single_layer_product(self, density):
+        """``single_layer @ density`` from the unscaled operator (no scaled copy)."""
+        return self._scale * (self._operator @ density)
 
     # ------------------------------------------------------------ functionals
     @cached_property
@@ -232,26 +261,10 @@ class RigidBodySolver:
 
     def _solve_mobility(self, rhs):
         """The direct LU solve, or GMRES preconditioned by the lagged LU."""
-        lag = self.lagged
-        if lag is None:
+        if self.lagged is None:
             return sla.lu_solve(self.mobility_lu, rhs, trans=1, check_finite=False)
-        lag.solves += 1
-        x = None
-        if lag.lu is not None and len(lag.lu[1]) == len(rhs):
-            fits = lag.last is not None and len(lag.last[0]) == len(rhs)
-            x0 = lag.rotated(*lag.last, self.frame) if fits else np.zeros_like(rhs)
-            x, its = gmres(self._mobility_matvec, lambda v: lag.precondition(self.frame, v), rhs, x0, lag.tol,
-                           lag.max_iterations)
-            lag.iterations += its
-        if x is None or its > lag.refactor_after:
-            # first solve, or GMRES slowed down: this system becomes the preconditioner
-            lag.lu, lag.frame = self.mobility_lu, self.frame.copy()
-            lag.factorisations += 1
-            self.__dict__.pop("mobility_lu")  # the lagged LU owns it now
-            if x is None:
-                x = sla.lu_solve(lag.lu, rhs, trans=1, check_finite=False)
-        lag.last = (x, self.frame.copy())
-        return x
+        return self.lagged.solve(self._mobility_matvec, lambda: (*self._factorised(*self._mobility_border), 1), rhs,
+                                 self.frame)
 
     @cached_property
     def resistance_lu(self):

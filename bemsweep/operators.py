@@ -17,6 +17,7 @@ import numpy as np
 from bemsweep.errors import InputError
 from bemsweep.kernels import (
     coulomb_pair,
+    double_layer_image_pair,
     kelvin_traction_pair,
     single_layer_image_pair,
     single_layer_pair,
@@ -49,6 +50,7 @@ STRESS_FLUX_IMAGE = 3
 COULOMB = 4  # delta_ij / |x - y|
 PRESSURE = 6  # row 0: P_j(x, y), the pressure of a point force (off-surface targets only)
 PRESSURE_IMAGE = 7
+DOUBLE_LAYER_IMAGE = 8  # STRESS_FLUX_IMAGE with each block transposed (the free-space part is symmetric)
 KELVIN_TRACTION = 5  # T_ij(x, y; n(y)), strongly singular: its diagonal comes from rigid modes
 NO_KERNEL = -1
 #: operator name -> (kernel id, its wall image id, near-field factor).  A 1/r^2 kernel
@@ -57,6 +59,9 @@ NO_KERNEL = -1
 OPERATORS = {
     "single_layer": (SINGLE_LAYER, SINGLE_LAYER_IMAGE, 1.0),
     "stress_flux": (STRESS_FLUX, STRESS_FLUX_IMAGE, 1.5),
+    # acting on a smooth velocity the double layer needs no wider near field: factor 1 and
+    # 1.5 give a soft prolate's motion at h = 2 equal to 1e-7 (levels 1, 2), 15% cheaper
+    "double_layer": (STRESS_FLUX, DOUBLE_LAYER_IMAGE, 1.0),
     "coulomb": (COULOMB, NO_KERNEL, 1.0),
     "kelvin_traction": (KELVIN_TRACTION, NO_KERNEL, 1.5),
     "single_layer_pressure": (PRESSURE, PRESSURE_IMAGE, 1.5),
@@ -105,6 +110,8 @@ def evaluate_pair(kernel, x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
         return single_layer_pressure_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     elif kid == PRESSURE_IMAGE:
         return single_layer_pressure_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
+    elif kid == DOUBLE_LAYER_IMAGE:
+        return double_layer_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
@@ -475,11 +482,11 @@ class Discretisation:
         """The elements' polynomial maps, shared by every assembly on this mesh."""
         return map_coefficients(self.mesh.element_nodes)
 
-    def project(self, values):
+    def project(self, values, degree=8):
         """``int phi_a g dS`` per dof, (ndof, k), for a field g given at the points of the
-        mesh's degree-8 rule, ``values`` (Ne, Q, k)."""
-        _, _, w = self.mesh.rule(8)
-        wphi = w[:, :, None] * _basis(self.order, 8)[None]  # (Ne, Q, a)
+        mesh's degree-``degree`` rule, ``values`` (Ne, Q, k)."""
+        _, _, w = self.mesh.rule(degree)
+        wphi = w[:, :, None] * _basis(self.order, degree)[None]  # (Ne, Q, a)
         k = values.shape[-1]
         local = np.matmul(wphi.transpose(0, 2, 1), values).reshape(-1, k)  # (Ne * a, k)
         idx = self.dofs.ravel()

@@ -114,7 +114,7 @@ class MeshSettings:
 class TimeSettings:
     t_end: float = 60.0
     dt: float = 0.02
-    scheme: str = "ab2"
+    scheme: str | None = None  # None: ros2 with effects.deformation_velocity, else ab2 (Scene.time_scheme)
     fixed_point_iterations: int = 0  # 0: the paper's lagged shape update
     fixed_point_tolerance: float = 1e-6
     contraction_limit: float = 1.0  # a shape update contracting slower than this stops the run
@@ -125,11 +125,12 @@ class TimeSettings:
     record_every: int = 1
 
     def check(self):
-        from bemsweep.dynamics import SCHEMES
+        from bemsweep.timesteppers import SCHEMES
 
         _number("time.t_end", self.t_end, 0.0, 1e6)
         _number("time.dt", self.dt, 0.0, 10.0, lo_open=True)
-        _choice("time.scheme", self.scheme, tuple(SCHEMES))
+        if self.scheme is not None:
+            _choice("time.scheme", self.scheme, tuple(SCHEMES))
         _number("time.fixed_point_iterations", self.fixed_point_iterations, 0, 100, integer=True)
         _number("time.fixed_point_tolerance", self.fixed_point_tolerance, 0.0, 1.0, lo_open=True)
         _number("time.contraction_limit", self.contraction_limit, 0.0, 1.0, lo_open=True)
@@ -156,9 +157,27 @@ class Scene:
     def is_elastic(self):
         return self.effects.elasticity and self.flow.capillary_number > 0.0
 
+    @property
+    def full_coupling(self):
+        """The deformation velocity is on (and the particle elastic): the solid's traction
+        loads the fluid instead of the paper's rigid-shape split."""
+        return self.is_elastic and self.effects.deformation_velocity
+
+    @property
+    def time_scheme(self):
+        """time.scheme, or its default: the linearly implicit ros2 for the full coupling
+        (stable at any step on the elastic relaxation), ab2 for the paper's split."""
+        if self.time.scheme is not None:
+            return self.time.scheme
+        return "ros2" if self.full_coupling else "ab2"
+
     def check(self):
         for f in dataclasses.fields(self):
             getattr(self, f.name).check()
+        if self.time.scheme == "ros2" and self.is_elastic and not self.effects.deformation_velocity:
+            raise InputError("time.scheme = 'ros2': linearly implicit in the elastic relaxation of the full "
+                             "coupling (effects.deformation_velocity = true); the paper's split takes euler, ab2 "
+                             "or rk2")
         return self
 
     def to_dict(self):
@@ -173,6 +192,7 @@ class Scene:
         """The scene less the keys that cannot change its result (a sweep point's
         identity): the elastic settings of a rigid run, the axes a shape ignores."""
         d = self.to_dict()
+        d["time"]["scheme"] = self.time_scheme
         p = d["particle"]
         if self.particle.shape == "sphere":
             p.pop("aspect_ratio"), p.pop("semi_axes"), p.pop("orientation")

@@ -3,19 +3,12 @@
 import numpy as np
 import pytest
 
-from bemsweep.deformation import (
-    AMPLIFICATION,
-    DeformationModel,
-    SurfaceVelocitySolver,
-    double_layer,
-    largest_stable_dt,
-    point_source,
-)
-from bemsweep.dynamics import SCHEMES
+from bemsweep.deformation import DeformationModel, SurfaceVelocitySolver, double_layer, point_source
 from bemsweep.elastic import elastic_compliance
 from bemsweep.fluid import RigidBodySolver
 from bemsweep.geometry import ellipsoid_mesh, icosphere, inclination_rotation, place
 from bemsweep.operators import Discretisation
+from bemsweep.timesteppers import SCHEMES, largest_stable_dt
 
 NU = 0.3
 
@@ -186,7 +179,6 @@ def test_largest_stable_dt_is_set_by_the_breathing_mode_and_scales_with_ca(spher
 
 
 def test_stability_regions_of_the_registered_schemes():
-    assert set(SCHEMES) <= set(AMPLIFICATION)
     for s, real_axis in (("euler", 2.0), ("rk2", 2.0), ("ab2", 1.0)):
         assert largest_stable_dt([-1.0, 0.0], s) == pytest.approx(real_axis, rel=1e-9)
         assert largest_stable_dt([-4.0, -0.5], s) == pytest.approx(real_axis / 4, rel=1e-9)

@@ -261,6 +261,15 @@ def stress_flux_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
 
 
 @nb.njit(**_JIT)
+def double_layer_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+    """The transpose of :func:`stress_flux_image_pair`: the double layer sums over the
+    stress component, so its block is (point force, stress component); the free-space
+    part is symmetric and needs no such twin."""
+    k = image_stress9(y0, y1, y2, x0, x1, x2, n0, n1, n2, eps)
+    return (k[0], k[3], k[6], k[1], k[4], k[7], k[2], k[5], k[8])
+
+
+@nb.njit(**_JIT)
 def stress_flux_image(x, y, n, params, out, work):
     store9(stress_flux_image_pair(x[0], x[1], x[2], y[0], y[1], y[2], n[0], n[1], n[2], params, 0.0), out)
 
