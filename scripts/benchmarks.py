@@ -61,7 +61,7 @@ def _built(mesh, order):
     ec = elastic_compliance(mesh, 0.3, order=order)
     ec._system
     if order == 2:
-        ec._corner_response  # the per-step map from the fluid's corner traction
+        ec.corner_response  # the per-step map from the fluid's corner traction
     return ec
 
 
@@ -95,9 +95,11 @@ class _SectionTimer:
             setattr(cls, attr, fun)
 
 
-def _timed_run(scene, compliance, ParticleModel, Discretisation, simulate):
+def _timed_run(scene, compliance, sections):
     """(wall time, seconds per section, the model) of one simulate(scene); the elastic
     operator (built once per particle) is shared between runs, outside the timings."""
+    from bemsweep.dynamics import ParticleModel, simulate
+
     models = []
     init = ParticleModel.__init__
 
@@ -106,9 +108,7 @@ def _timed_run(scene, compliance, ParticleModel, Discretisation, simulate):
         self.__dict__["compliance"] = compliance
         models.append(self)
 
-    timer = _SectionTimer(assembly=(Discretisation, "assemble", lambda a: "assembly " + a[1]),
-                          fluid=(RigidBodySolver, "_solve_mobility", None),
-                          elastic=(ParticleModel, "displacement", None))
+    timer = _SectionTimer(**sections)
     ParticleModel.__init__ = keep
     try:
         with timer:
@@ -120,58 +120,98 @@ def _timed_run(scene, compliance, ParticleModel, Discretisation, simulate):
     return wall, timer.seconds, models[0]
 
 
+def _model_bytes(model):
+    """Dense arrays a run keeps: the elastic operators, the coupling's matrices, the
+    lagged LU (the per-evaluation operators come on top: see the caller)."""
+    def size(obj):
+        if isinstance(obj, np.ndarray):
+            return obj.nbytes
+        if isinstance(obj, (tuple, list)):
+            return sum(size(o) for o in obj)
+        return 0
+
+    total = 0
+    ec = model.__dict__.get("compliance")
+    for holder in (ec, model.__dict__.get("deformation"), model, model.fluid_lu):
+        if holder is not None:
+            total += sum(size(v) for v in vars(holder).values())
+    return total
+
+
 def step_cost_table(levels, out_png):
-    """Cost of one coupled step (wall + elasticity) against N, and its split measured
-    inside the same runs: assembly (every operator of the step), the fluid solve (GMRES
-    on the lagged LU and the refactorisations it triggers, less the assembly it waits
-    for), the elastic displacement, and the rest (bookkeeping)."""
-    from bemsweep.dynamics import ParticleModel, simulate
+    """Cost of one step of the paper's split (rk2) and of the full coupling (its default,
+    ros2) against N, split inside the same runs: assembly (every operator of the step),
+    the fluid solve (GMRES on the lagged LU and the refactorisations it triggers, less the
+    assembly it waits for), the elastic part (the split's displacement; the coupling's
+    traction, rigid split, displacement and implicit solve), and the rest (bookkeeping)."""
+    from bemsweep.deformation import DeformationModel, SurfaceVelocitySolver
+    from bemsweep.dynamics import ParticleModel
     from bemsweep.operators import Discretisation
     from bemsweep.scene import scene_from_dict
 
-    print("\n## Coupled step (prolate r = 0.8, Ca = 0.1, h = 3, ab2): cost against N, split inside the run")
-    print(f"{'level':>5} {'elements':>8} {'step s':>8} {'assembly':>9} {'fluid':>7} {'elastic':>8} {'rest':>7} "
-          f"{'GMRES it/solve':>14} {'LU every':>12}")
+    print("\n## Coupled step (prolate r = 0.8, Ca = 0.1, nu = 0.3, h = 3, gamma_dot dt = 0.05): "
+          "the split (rk2) and the full coupling (ros2), split inside the run")
+    print(f"{'level':>5} {'elements':>8} {'model':>6} {'step s':>8} {'assembly':>9} {'fluid':>7} {'elastic':>8} "
+          f"{'rest':>7} {'GMRES it/solve':>14} {'LU every':>12} {'kept MB':>8} {'full/split':>10}")
     rows = []
     for level in levels:
         order = 2 if level <= 3 else 1  # quadratic at level 4 needs ~20 GB
-        n = {1: 40, 2: 40, 3: 20}.get(level, 3)
-        sc = scene_from_dict({"particle": {"shape": "prolate", "aspect_ratio": 0.8}, "flow": {"capillary_number": 0.1},
-                              "wall": {"height": 3.0}, "mesh": {"level": level, "elastic_order": order},
-                              "time": {"t_end": 0.05, "dt": 0.05}})
-        longer = sc.replace(**{"time.t_end": 0.05 * (1 + n)})
-        compliance = ParticleModel(sc).compliance
-        compliance._system  # noqa: B018 - build it once, outside the timings
-        _timed_run(sc, compliance, ParticleModel, Discretisation, simulate)  # compile, warm
-        best = None
-        for _ in range(3 if level <= 3 else 1):
-            (one, sec_one, _), (full, sec_full, model) = (
-                _timed_run(scene, compliance, ParticleModel, Discretisation, simulate) for scene in (sc, longer))
-            step = (full - one) / n  # the difference removes the one-off work (first LU, first step)
-            if best is None or step < best[0]:
-                best = (step, {k: (sec_full[k] - sec_one.get(k, 0.0)) / n for k in sec_full}, model)
-        step, per, model = best
-        assembly = sum(v for k, v in per.items() if k.startswith("assembly"))
-        fluid = per["fluid"] - per.get("assembly single_layer", 0.0)  # the solve waits for the single layer
-        lag = getattr(model, "fluid_lu", None)
-        if lag is not None:  # over the whole longer run
+        n = {1: 40, 2: 20, 3: 8}.get(level, 3)
+        step_of = {}
+        for full in (False, True) if level <= 3 else (False,):  # the coupling's dense Jacobian: levels 1-3
+            sc = scene_from_dict({"particle": {"shape": "prolate", "aspect_ratio": 0.8, "poisson_ratio": 0.3},
+                                  "flow": {"capillary_number": 0.1}, "wall": {"height": 3.0},
+                                  "effects": {"deformation_velocity": full},
+                                  "mesh": {"level": level, "elastic_order": order},
+                                  "time": {"t_end": 0.05, "dt": 0.05, **({} if full else {"scheme": "rk2"})}})
+            longer = sc.replace(**{"time.t_end": 0.05 * (1 + n)})
+            compliance = ParticleModel(sc).compliance
+            compliance._system  # noqa: B018 - build it once, outside the timings
+            fluid = ((SurfaceVelocitySolver, "solve", None) if full
+                     else (__import__("bemsweep.fluid").fluid.RigidBodySolver, "_solve_mobility", None))
+            sections = dict(assembly=(Discretisation, "assemble", lambda a: "assembly " + a[1]), fluid=fluid)
+            if full:
+                sections.update(traction=(DeformationModel, "elastic_traction", None),
+                                rigid=(DeformationModel, "_split", None),
+                                shape=(DeformationModel, "traction_displacement", None),
+                                implicit=(ParticleModel, "relaxation_solve", None))
+            else:
+                sections.update(elastic=(ParticleModel, "displacement", None))
+            _timed_run(sc, compliance, sections)  # compile, warm
+            best = None
+            for _ in range(3 if level <= 3 else 1):
+                (one, sec_one, _), (whole, sec_whole, model) = (_timed_run(s, compliance, sections)
+                                                                for s in (sc, longer))
+                step = (whole - one) / n  # the difference removes the one-off work (first LU, first step)
+                if best is None or step < best[0]:
+                    best = (step, {k: (sec_whole[k] - sec_one.get(k, 0.0)) / n for k in sec_whole}, model)
+            step, per, model = best
+            assembly = sum(v for k, v in per.items() if k.startswith("assembly"))
+            # the solve waits for the operators it assembles on first use
+            fluid_s = per["fluid"] - sum(per.get("assembly " + k, 0.0) for k in ("single_layer", "double_layer"))
+            elastic = sum(per.get(k, 0.0) for k in ("elastic", "traction", "rigid", "shape", "implicit"))
+            lag = model.fluid_lu
             its = f"{lag.iterations / max(lag.solves, 1):.1f}"
             every = f"{lag.solves / max(lag.factorisations, 1):.1f} solves"
-        else:
-            its, every = "-", "1 solve"
-        rows.append((model.body.n_elements, step))
-        print(f"{level:5d} {model.body.n_elements:8d} {step:8.4f} {assembly:9.4f} {fluid:7.4f} {per['elastic']:8.4f} "
-              f"{step - assembly - fluid - per['elastic']:7.4f} {its:>14} {every:>12}")
+            kept = _model_bytes(model) / 2**20
+            step_of[full] = step
+            if not full:
+                rows.append((model.body.n_elements, step))
+            ratio = f"{step / step_of[False]:10.2f}" if full else f"{'':>10}"
+            print(f"{level:5d} {model.body.n_elements:8d} {'full' if full else 'split':>6} {step:8.4f} "
+                  f"{assembly:9.4f} {fluid_s:7.4f} {elastic:8.4f} {step - assembly - fluid_s - elastic:7.4f} "
+                  f"{its:>14} {every:>12} {kept:8.1f} {ratio}")
     N, T = np.array(rows, float).T
     p = np.polyfit(np.log(N), np.log(T), 1)[0]
-    print(f"fitted exponent: step time ~ N^{p:.2f}")
+    print(f"fitted exponent (split): step time ~ N^{p:.2f}; per evaluation the full coupling also assembles "
+          f"two (3 Nv)^2 operators (single and double layer)")
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5, 3.6), constrained_layout=True)
-    ax.loglog(N, T, "o-", label=f"coupled step, ~N^{p:.2f}")
+    ax.loglog(N, T, "o-", label=f"split step (rk2), ~N^{p:.2f}")
     ax.set_xlabel("elements N")
     ax.set_ylabel("wall time per step (s)")
     ax.legend()
@@ -245,8 +285,11 @@ def main():
     ap.add_argument("--plot", default="bench-step-cost.png", help="where to draw the step cost against N")
     ap.add_argument("--sweep", nargs="*", default=["configs/quick.toml"], metavar="CONFIG",
                     help="sweeps whose 2-job parallel efficiency to measure (configs/paper.toml: ~8 min)")
+    ap.add_argument("--only", choices=("step",), help="run only the coupled-step table (levels 1-3)")
     args = ap.parse_args()
     repeat = 1 if args.quick else 3
+    if args.only == "step":
+        return step_cost_table((1, 2, 3), args.plot)
     print(f"numba threads: {numba.get_num_threads()}, cores: {os.cpu_count()}")
     mobility_table((2, 3) if args.quick else (2, 3, 4), repeat)
     cases = [(2, 1), (2, 2), (3, 1)] if args.quick else [(2, 1), (2, 2), (3, 1), (3, 2), (4, 1)]

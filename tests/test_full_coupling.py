@@ -72,11 +72,11 @@ def test_ros2_is_stable_at_gamma_dt_02_where_explicit_steps_are_refused(Ca, nu):
     """gamma_dot dt = 0.2 is up to 40000x (Ca = 0.01, nu = 0.499: the breathing mode) past
     the explicit stability limit, which rk2 refuses wherever it is below 0.2 (all but
     Ca = 1, nu = 0.3).  Up to t = 1.4 (before the linear model itself inverts an element at
-    Ca = 1, t ~ 1.6), D follows the gamma_dot dt = 0.025 run to within the stiff lag."""
+    Ca = 1, t ~ 1.6), D is 0.54-1.44% below the gamma_dot dt = 0.025 run (measured)."""
     coarse, _ = final_shape(sphere(0.2, Ca=Ca, nu=nu, t_end=1.4))
     fine, _ = final_shape(sphere(0.025, Ca=Ca, nu=nu, t_end=1.4))
     D_coarse, D_fine = coarse.taylor_deformation[-1], fine.taylor_deformation[-1]
-    assert abs(D_coarse / D_fine - 1) < 2e-2, (D_coarse, D_fine)
+    assert -0.018 < D_coarse / D_fine - 1 < -0.004, (D_coarse, D_fine)
     assert np.all(np.isfinite(np.array(coarse.centroid)))
     explicit = simulate(sphere(0.2, Ca=Ca, nu=nu, t_end=1.4, scheme="rk2"))
     # rk2's bound 2 / |lambda| on the breathing rate (level 1: 3.3% above (1 + nu) / (2 (1 - 2 nu) Ca)), 10% margin

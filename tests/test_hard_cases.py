@@ -278,9 +278,10 @@ def test_ab2_lagged_update_is_refused_where_it_turns_unstable():
 
 
 def test_deformation_velocity_refuses_an_unstable_step_and_matches_the_relaxation_theory():
-    """With du/dt in the boundary condition the elastic relaxation is explicit: its
-    fastest mode (breathing, rate (1 + nu) / (2 (1 - 2 nu) Ca) = 1.625 / Ca at nu = 0.3)
-    bounds Euler's step by 2 Ca / 1.625.  A step past it is refused with the bound named;
+    """With du/dt in the boundary condition an explicit scheme is explicit in the elastic
+    relaxation: its fastest mode (breathing, rate (1 + nu) / (2 (1 - 2 nu) Ca) = 1.625 / Ca
+    at nu = 0.3; 3.27% faster at level 1, the linear density's error) bounds Euler's step
+    by 2 Ca / 1.678.  A step past it is refused with the bound named;
     one below runs, and the sphere's uniform-strain mode (rate 2 / (3 Ca)) turned by the
     vorticity 1/2 gives the steady tilt 45 - atan(3 Ca / 2) / 2 degrees and
     D = (5/4) Ca / sqrt(1 + (3 Ca / 2)^2): the paper's split is its Ca -> 0 limit."""
@@ -290,10 +291,10 @@ def test_deformation_velocity_refuses_an_unstable_step_and_matches_the_relaxatio
                                 "time": {"t_end": 2.0, "dt": dt, "scheme": "euler"}})
     bound = {ca: ParticleModel(scene(ca, 0.01)).largest_stable_dt(ParticleModel(scene(ca, 0.01)).initial_state())
              for ca in (0.05, 0.1)}
-    assert bound[0.05] == pytest.approx(2 * 0.05 / 1.625, rel=0.01)
+    assert bound[0.05] == pytest.approx(2 * 0.05 / (1.0327 * 1.625), rel=2e-3)
     assert bound[0.1] == pytest.approx(2 * bound[0.05], rel=1e-6)  # proportional to Ca
     refused = run(scene(0.05, 0.1))
-    assert refused.attrs["status"] == "failed" and "largest stable step 0.0615" in refused.attrs["reason"]
+    assert refused.attrs["status"] == "failed" and "largest stable step 0.0596" in refused.attrs["reason"]
     ca = 0.05
     tr = run(scene(ca, 0.05))
     assert tr.attrs["status"] == "completed"
