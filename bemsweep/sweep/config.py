@@ -18,6 +18,9 @@ from bemsweep.scene import TABLES, read_toml, scene_from_dict
 
 #: bump when a change to the numerics changes results: it is part of every point's identity
 MODEL_REVISION = 4
+#: the full coupling's own revision, in the identity of its points only (2: the corner-
+#: traction state at linear density; the split's results, and ids, did not change)
+FULL_COUPLING_REVISION = 2
 
 
 @dataclass(frozen=True)
@@ -60,7 +63,10 @@ def _digest(obj):
 def point_id(scene):
     """Identity of a sweep point: the hash of everything that changes its result (the
     resolved scene and the model revision), 16 hex digits."""
-    return _digest({"scene": scene.identity(), "model_revision": MODEL_REVISION})[:16]
+    identity = {"scene": scene.identity(), "model_revision": MODEL_REVISION}
+    if scene.full_coupling:
+        identity["full_coupling_revision"] = FULL_COUPLING_REVISION
+    return _digest(identity)[:16]
 
 
 def _scene_at(base, dotted):
