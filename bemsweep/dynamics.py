@@ -1,4 +1,4 @@
-"""The paper's decoupled algorithm, step by step, and the registry of time-steppers.
+"""The per-step algorithm: the paper's decoupled split and the full coupling (time-steppers: bemsweep.timesteppers).
 
 State: centroid ``c``, rotation ``R`` (body -> lab), and the elastic displacement ``u``
 of every mesh node in the *body frame*.  The lab-frame surface is
