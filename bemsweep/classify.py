@@ -1,4 +1,4 @@
-"""Regime classification of a trajectory (``physics.md`` section 5), as a registry.
+"""Regime classification of a trajectory (``docs/theory.md`` section 5), as a registry.
 
 A classifier takes a trajectory dataset and options and returns a
 :class:`Classification`.  ``classify_regime`` picks one by name; register a new one with

@@ -4,7 +4,7 @@ State: centroid ``c``, rotation ``R`` (body -> lab), and the elastic displacemen
 of every mesh node in the *body frame*.  The lab-frame surface is
 ``x = c + R (X + u)`` with ``X`` the reference shape (body frame, centroid at 0).
 
-Per step (``physics.md`` section 1): the rigid mobility of the current shape gives U,
+Per step (``docs/theory.md`` section 1): the rigid mobility of the current shape gives U,
 Omega and the traction f; the elastic compliance of the reference shape turns the
 body-frame traction ``R^T f`` into the next displacement (lagged, as in the paper, or
 iterated to a fixed point); the reference body moves rigidly with (U, Omega).  With

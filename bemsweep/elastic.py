@@ -1,6 +1,6 @@
 """The elastic particle: displacement of a linear-elastic body under a surface traction.
 
-Boundary integral equation of the body (Kelvin kernels, ``physics.md`` section 2):
+Boundary integral equation of the body (Kelvin kernels, ``docs/theory.md`` section 2):
 
     c u(x) + PV int_S T u dS = int_S U t dS,
 

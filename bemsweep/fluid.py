@@ -1,6 +1,6 @@
 """The rigid particle in Stokes flow: mobility and resistance from one single-layer operator.
 
-Single layer of the first kind (``physics.md`` section 3a), for x on the surface S:
+Single layer of the first kind (``docs/theory.md`` section 3a), for x on the surface S:
 
     -(1/(8 pi mu)) int_S G^W(x, y) f(y) dS(y) = U + Omega x (x - x_c) - u_inf(x)
 

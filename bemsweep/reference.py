@@ -1,4 +1,4 @@
-"""Published results that the solvers are checked against (``physics.md`` section 6).
+"""Published results that the solvers are checked against (``docs/theory.md`` section 6).
 
 Each function returns the dimensionless number as published; the accuracy study and the
 validation tests both read them from here.

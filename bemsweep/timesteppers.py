@@ -13,6 +13,8 @@ obeys its own recursion: ``lagged_contraction`` is the largest contraction of th
 update u -> F(u) for which the scheme keeps it stable.
 """
 
+from abc import ABC, abstractmethod
+
 import numpy as np
 
 from bemsweep.errors import InputError
@@ -25,19 +27,20 @@ def register(cls):
     return cls
 
 
-class TimeStepper:
+class TimeStepper(ABC):
     name = ""
     order = 0
     implicit = False  # True: stable on the elastic relaxation at any step (no step refusal)
     lagged_contraction = 1.0
     source = ""
 
+    @abstractmethod
     def amplification(self, z):
-        raise NotImplementedError
+        """|R(z)| of one step on y' = lambda y, z = lambda dt."""
 
+    @abstractmethod
     def __call__(self, model, state, rates, dt, previous):
         """(new state, relative traction imbalance removed)."""
-        raise NotImplementedError
 
 
 def _blend(a, wa, b, wb):

@@ -99,7 +99,7 @@ def test_soft_prolates_near_the_wall_tumble_or_tremble(aspect_ratio, regime, per
     assert c.period == pytest.approx(period, rel=1e-2)
     if regime == "trembling":  # bounded oscillation about 45 degrees, not through the flow direction
         assert 40.0 < c.inclination_mean < 50.0 and 2.0 < c.inclination_amplitude < 15.0
-    assert c.height_drift < 0  # the paper's split drifts toward the wall (physics.md section 1)
+    assert c.height_drift < 0  # the paper's split drifts toward the wall (docs/theory.md section 1)
 
 
 @pytest.mark.parametrize("elements, order", [("flat_constant", 2), ("flat_linear", 1), ("curved_quadratic", 2)])

@@ -214,7 +214,7 @@ def test_rigid_prolate_tumbles_20_periods_near_the_wall_without_drift():
 
 def test_soft_prolate_20_periods_drift_converges_in_dt_and_mesh():
     """Ca = 0.05, h = 3: the paper's split moves the deformed body as a rigid one of its
-    shape, and it drifts toward the wall (physics.md section 1).  Measured drift
+    shape, and it drifts toward the wall (docs/theory.md section 1).  Measured drift
     -1.55e-3 gammadot a at level 1 / dt 0.1, within 2% at dt 0.05 and at level 2;
     period-averaged volume constant to 2e-5 (the volume within a period swings 2.5%)."""
     runs = {key: long_run(0.05, *key) for key in ((1, 0.1), (1, 0.05), (2, 0.1))}
@@ -304,7 +304,7 @@ def test_deformation_velocity_refuses_an_unstable_step_and_matches_the_relaxatio
 
 
 def test_deformation_velocity_lifts_a_soft_sphere_off_the_wall():
-    """physics.md section 1: in the paper's split a deformed body drifts toward the wall;
+    """docs/theory.md section 1: in the paper's split a deformed body drifts toward the wall;
     real deformable particles are lifted.  With du/dt in the boundary condition the
     sphere at h = 2, Ca = 0.1 is lifted: drift +2.0e-2 gammadot a (levels 1 and 2 agree
     to 3 digits), against -6.9e-3 for the split."""

@@ -1,7 +1,7 @@
 """Shape metrics of a closed six-node surface: moments, equivalent ellipsoid, D, inclination.
 
 Volume integrals come from the divergence theorem on the curved surface, with a rule
-exact for the polynomial integrands of quadratic elements (``physics.md`` section 5).
+exact for the polynomial integrands of quadratic elements (``docs/theory.md`` section 5).
 """
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Kelvin's solution of linear elastostatics (``physics.md`` section 2), unit shear modulus.
+"""Kelvin's solution of linear elastostatics (``docs/theory.md`` section 2), unit shear modulus.
 
 ``x`` is the load point (the collocation target), ``y`` the integration point with the
 outward normal ``n``, ``r = y - x``.  Boundary integral equation of the body:

@@ -1,6 +1,6 @@
 """Stokes flow kernels: the free-space Stokeslet and the Blake (1971) wall image system.
 
-Conventions (``shared/physics.md`` section 2): ``x`` is the field point, ``y`` the pole
+Conventions (``docs/theory.md`` section 2): ``x`` is the field point, ``y`` the pole
 (the point force), ``r = x - y``.  A force ``f`` at ``y`` gives the velocity
 ``u_i = G_ij f_j / (8 pi mu)``, the pressure ``p = P_j f_j / (8 pi)`` and the stress
 ``sigma_ik = T_ijk f_j / (8 pi)``.  The wall is the plane ``z = 0``; the image of the
@@ -91,7 +91,7 @@ def blake_image9(x0, x1, x2, y0, y1, y2, eps):
     """Image part of Blake's tensor, ``G^W - G``, as a row-major 9-tuple.
 
     With ``phi = 1/R`` and ``s = (1, 1, -1)`` (the matrix ``M``), the formula of
-    ``physics.md`` reduces to
+    ``docs/theory.md`` reduces to
     ``-G_ij(R) - 2 h s_j (-x3 phi_ij + delta_i3 phi_j - delta_j3 phi_i)``, ``h = y3``.
     Scalars only: this is the innermost call of every wall assembly.
     """
