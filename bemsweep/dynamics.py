@@ -30,6 +30,7 @@ import scipy.linalg as sla
 from bemsweep.deformation import DeformationModel
 from bemsweep.elastic import elastic_compliance
 from bemsweep.errors import InputError, MeshError
+from bemsweep.fixed_point import Anderson
 from bemsweep.fluid import LaggedLU, RigidBodySolver, shear_flow
 from bemsweep.geometry import ellipsoid_mesh, inclination_rotation, spheroid_semi_axes
 from bemsweep.geometry.metrics import gap_element_size, max_edge_strain, taylor_deformation
@@ -100,6 +101,9 @@ class ParticleModel:
         self.ca = scene.flow.capillary_number if scene.is_elastic else 0.0
         self.deformation_velocity = bool(self.ca) and scene.effects.deformation_velocity
         self.scheme = SCHEMES[scene.time_scheme]
+        # the last measured contraction of the lagged shape update (the run sets it; ab2
+        # sizes its traction extrapolation by it)
+        self.shape_contraction = 0.0
         # an earlier step's fluid LU preconditions the next solves (one per system kind)
         self.fluid_lu = LaggedLU()
 
@@ -232,11 +236,10 @@ class ParticleModel:
 
 
 def contraction_limit(scene):
-    """The contraction beyond which the run stops: the user's limit, or less where the
+    """The contraction beyond which the lagged shape update gives way to the shape's
+    fixed point, iterated (:func:`iterate_shape`): the user's limit, or less where the
     lagged update of the time scheme needs it."""
-    ts = scene.time
-    bound = SCHEMES[scene.time_scheme].lagged_contraction if not ts.fixed_point_iterations else 1.0
-    return min(ts.contraction_limit, bound)
+    return min(scene.time.contraction_limit, SCHEMES[scene.time_scheme].lagged_contraction)
 
 
 def _distinct(x, ref):
@@ -245,23 +248,6 @@ def _distinct(x, ref):
     while digits < 8 and f"{x:.{digits}g}" == f"{ref:.{digits}g}":
         digits += 1
     return f"{x:.{digits}g}"
-
-
-def contraction_failure(model, contraction, gap):
-    """The reason a shape update that stops contracting ends the run; it names the
-    largest Ca that would contract (the contraction grows in proportion to Ca)."""
-    ts = model.scene.time
-    limit = contraction_limit(model.scene)
-    if limit < ts.contraction_limit:
-        why = (f"time.scheme = {model.scene.time_scheme} keeps the lagged shape update stable only below {limit:.3g}; "
-               f"euler and rk2 up to 1")
-    else:
-        why = f"time.contraction_limit = {limit:g}"
-    where = (f" at the wall gap {gap:.3g} a (the traction in the gap pulls the surface in faster than "
-             f"elasticity resists)" if gap < ts.contraction_gap else "")
-    return (f"the shape update stops contracting (contraction {_distinct(contraction, limit)} >= {limit:.3g}: "
-            f"{why}){where}; flow.capillary_number < {_distinct(model.ca * limit / contraction, model.ca)} "
-            f"would contract here")
 
 
 def measure_contraction(model, state, rates):
@@ -288,28 +274,47 @@ def measure_contraction(model, state, rates):
     return contraction
 
 
+#: iterations of the shape's fixed point where the lagged update would not contract
+#: (time.fixed_point_iterations, when set, instead)
+FALLBACK_ITERATIONS = 30
+
+
 def iterate_shape(model, state, tolerance, max_iterations):
-    """Fixed point u = Ca K(R^T f(c, R, u)) at fixed (c, R).  Returns the converged state,
-    its rates and the contraction factor |du_k+1| / |du_k| of the last iterations."""
+    """Fixed point u = Ca K(R^T f(c, R, u)) at fixed (c, R), by Anderson-accelerated
+    iteration (converges where the plain update overshoots, contraction >= 1).  Returns
+    the converged state, its rates, the plain update's contraction at the start (the
+    secant of the first two updates, max norm, as :func:`measure_contraction`) and the
+    number of updates (fluid solves) it took."""
     rates = model.rates(state)
+    mixing = Anderson()
     contraction = np.nan
-    last = None
-    for _ in range(max_iterations):
+    first = None
+    for iteration in range(max_iterations):
         u, _ = model.displacement(rates.traction_body)
-        change = np.linalg.norm(u - state.displacement)
-        if last is not None and last > 0:
-            contraction = change / last
-            if contraction >= contraction_limit(model.scene):
-                mesh = rates.mesh
-                raise StepFailure(contraction_failure(model, contraction, mesh.min_height if model.wall else np.nan))
-        state = replace(state, displacement=u)
-        rates = model.rates(state)
-        last = change
-        if change <= tolerance * max(np.linalg.norm(u), 1e-300):
-            return state, rates, contraction
-    raise StepFailure(f"fixed point of the shape update not converged in {max_iterations} iterations "
-                      f"(time.fixed_point_iterations; last relative change {last / max(np.linalg.norm(u), 1e-300):.2g}, "
-                      f"time.fixed_point_tolerance = {tolerance:g})")
+        residual = np.abs(u - state.displacement).max()
+        if first is None:
+            first = residual
+        elif np.isnan(contraction) and first > 0:
+            contraction = residual / first
+        if residual <= tolerance * max(np.abs(u).max(), 1e-300):
+            return state, rates, contraction, iteration  # state's own u is within the tolerance of F(u)
+        state = replace(state, displacement=mixing.step(state.displacement, u).reshape(u.shape))
+        try:
+            rates = model.rates(state)
+        except StepFailure as exc:
+            raise StepFailure(f"the shape's fixed point gives an invalid surface ({exc})") from None
+    scale = max(np.abs(u).max(), 1e-300)
+    raise StepFailure(f"the shape's fixed point did not converge in {max_iterations} iterations (last relative "
+                      f"change {residual / scale:.2g}, time.fixed_point_tolerance = {tolerance:g}; the plain update "
+                      f"contracts by {contraction:.3g}){_smaller_ca(model, contraction)}")
+
+
+def _smaller_ca(model, contraction):
+    """The Ca below which the plain update would contract (the contraction grows in proportion to Ca)."""
+    if not np.isfinite(contraction) or contraction <= 0.0:
+        return ""
+    limit = contraction_limit(model.scene)
+    return f"; flow.capillary_number < {_distinct(model.ca * limit / contraction, model.ca)} would contract"
 
 
 @dataclass
@@ -328,6 +333,7 @@ class Record:
     contraction: list
     traction_imbalance: list
     max_strain: list
+    shape_iterations: list
 
     @classmethod
     def empty(cls):
@@ -361,8 +367,11 @@ def simulate(scene, progress=None, save_shapes=0):
     mat_prev = None
     contraction = np.nan
     imbalance = 0.0
+    shape_iterations = 0
     rates = None
-    lagged = bool(model.ca) and not ts.fixed_point_iterations and not model.deformation_velocity
+    split = bool(model.ca) and not model.deformation_velocity
+    iterated = split and bool(ts.fixed_point_iterations)  # the user asks for the fixed point every step
+    lagged = split and not iterated
     limit = contraction_limit(scene)
     for k in range(n_steps + 1):
         try:
@@ -394,9 +403,7 @@ def simulate(scene, progress=None, save_shapes=0):
             # time.contraction_every steps, and every step near the wall
             periodic = k % ts.contraction_every == 0 if ts.contraction_every else k == 0
             if lagged and k < n_steps and (periodic or gap < ts.contraction_gap):
-                contraction = measure_contraction(model, state, rates)
-                if contraction >= limit:
-                    raise StepFailure(contraction_failure(model, contraction, gap))
+                contraction = model.shape_contraction = measure_contraction(model, state, rates)
             elif lagged:
                 contraction = np.nan
         except StepFailure as exc:
@@ -412,7 +419,7 @@ def simulate(scene, progress=None, save_shapes=0):
                 ("angular_velocity", rates.angular_velocity), ("inclination", theta_prev),
                 ("taylor_deformation", D), ("volume", volume), ("material_angle", mat_prev),
                 ("gap", gap), ("contraction", contraction),
-                ("traction_imbalance", imbalance),
+                ("traction_imbalance", imbalance), ("shape_iterations", shape_iterations),
                 ("max_strain", max_edge_strain(model.body, state.displacement) if model.ca else 0.0),
             ):
                 getattr(rec, name).append(np.array(value, dtype=float))
@@ -427,11 +434,15 @@ def simulate(scene, progress=None, save_shapes=0):
             if not np.all(np.isfinite(new_state.displacement)):
                 raise StepFailure("non-finite displacement")
             previous = rates
-            if ts.fixed_point_iterations and model.ca and not model.deformation_velocity:
-                new_state, rates, contraction = iterate_shape(model, new_state, ts.fixed_point_tolerance,
-                                                              ts.fixed_point_iterations)
+            if iterated or (lagged and model.shape_contraction >= limit):
+                # the step's shape is its own traction's: the fixed point, where the lagged
+                # update would lag too far or not contract at all
+                new_state, rates, plain, shape_iterations = iterate_shape(
+                    model, new_state, ts.fixed_point_tolerance, ts.fixed_point_iterations or FALLBACK_ITERATIONS)
+                if iterated:
+                    contraction = plain
             else:
-                rates = None
+                rates, shape_iterations = None, 0
             state = new_state
         except StepFailure as exc:
             status, reason = "failed", f"t = {state.time + ts.dt:.4g}: {exc}{_strain_note(model, rec)}"

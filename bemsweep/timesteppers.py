@@ -10,7 +10,9 @@ Stability is stated once per scheme, as the amplification |R(z)| of one step on
 y' = lambda y (z = lambda dt); :func:`largest_stable_dt` turns a spectrum into the
 largest stable step.  The paper's split also has a lagged shape update whose error
 obeys its own recursion: ``lagged_contraction`` is the largest contraction of the shape
-update u -> F(u) for which the scheme keeps it stable.
+update u -> F(u) for which the scheme keeps it stable (the run measures the contraction,
+``ParticleModel.shape_contraction``, and iterates the shape to its fixed point beyond
+``time.contraction_limit``).
 """
 
 from abc import ABC, abstractmethod
@@ -31,7 +33,7 @@ class TimeStepper(ABC):
     name = ""
     order = 0
     implicit = False  # True: stable on the elastic relaxation at any step (no step refusal)
-    lagged_contraction = 1.0
+    lagged_contraction = 1.0  # euler, rk2; ab2 by adapting its extrapolation
     source = ""
 
     @abstractmethod
@@ -60,27 +62,46 @@ class Euler(TimeStepper):
         return model.move(state, rates.velocity, rates.angular_velocity, dt, u), imbalance
 
 
+#: ab2 keeps the lagged shape error shrinking by at least this factor per step
+AB2_ERROR_RADIUS = 0.9
+
+
 @register
 class AdamsBashforth2(TimeStepper):
-    """The extrapolated traction makes the lagged shape error obey e+ = 2 J e - J e-:
-    an eigenvalue -1/3 of J gives a root -1, hence ``lagged_contraction`` 1/3."""
+    """Adams-Bashforth 2 on the motion; the split's traction extrapolated to the step's end.
+
+    The shape at t + dt wants the traction at t + dt: t_n + beta (t_n - t_n-1) with
+    beta = 1 is second order, and without it a rotating body's shape lags by
+    Omega dt.  The extrapolation also feeds the lagged shape error back,
+    e+ = (1 + beta) J e - beta J e-: for a contraction |J| = c the worst eigenvalue is
+    -c (checked over the whole circle in the tests), whose roots stay inside radius rho
+    for beta <= rho (rho - c) / ((1 + rho) c).  So beta = 1 while c <= 0.29, then
+    less, down to the paper's lagged update (beta = 0, stable to c = 1) from c = rho:
+    :meth:`extrapolation`.  Full extrapolation alone would be stable to c = 1/3 only."""
 
     name, order = "ab2", 2
-    lagged_contraction = 1.0 / 3.0
-    source = "Adams-Bashforth 2 (first step Euler); the split's traction extrapolated to the step's end"
+    source = ("Adams-Bashforth 2 (first step Euler); the split's traction extrapolated to the step's end "
+              "as far as the measured contraction of the shape update allows")
 
     def amplification(self, z):
         return np.abs(np.roots([1.0, -(1.0 + 1.5 * z), 0.5 * z])).max()
+
+    @staticmethod
+    def extrapolation(contraction, radius=AB2_ERROR_RADIUS):
+        """The weight beta in [0, 1] that keeps the lagged error's roots within ``radius``."""
+        c = float(contraction) if np.isfinite(contraction) else 0.0
+        if c <= 0.0:
+            return 1.0
+        return float(np.clip(radius * (radius - c) / ((1.0 + radius) * c), 0.0, 1.0))
 
     def __call__(self, model, state, rates, dt, previous):
         if previous is None:
             return SCHEMES["euler"](model, state, rates, dt, None)
         U = 1.5 * rates.velocity - 0.5 * previous.velocity
         W = 1.5 * rates.angular_velocity - 0.5 * previous.angular_velocity
-        # the shape at t + dt wants the traction at t + dt: extrapolate the body-frame
-        # traction linearly, else a rotating body's shape lags by Omega dt
+        beta = self.extrapolation(model.shape_contraction)
         u, imbalance = model.new_displacement(
-            state, dt, _blend(rates.traction_body, 2.0, previous.traction_body, -1.0),
+            state, dt, _blend(rates.traction_body, 1.0 + beta, previous.traction_body, -beta),
             _blend(rates.displacement_rate, 1.5, previous.displacement_rate, -0.5), rates)
         return model.move(state, U, W, dt, u), imbalance
 

@@ -228,53 +228,64 @@ def test_soft_prolate_20_periods_drift_converges_in_dt_and_mesh():
 
 # ------------------------------------------------------------------ closing gaps, stiff steps
 def test_closing_gap_under_the_lagged_update_stops_with_its_reason():
-    """A soft sphere at gap 0.5: the gap traction pulls the surface in (gap 0.5 -> 0.26),
-    the contraction of the shape update (measured every step near the wall) climbs to
-    0.97, and the run stops before the updates put the surface through the wall."""
+    """A soft sphere at gap 0.5 (h = 1.5, below the paper's range): the gap traction pulls
+    the surface in (gap 0.5 -> 0.21), the contraction of the shape update (measured every
+    step near the wall) climbs past time.contraction_limit (0.9), where the step's shape is
+    iterated to its fixed point instead (13 Anderson updates, measured), until the plain
+    update stops contracting (1.06, 1.2) and the fixed point no longer converges: the run
+    stops there with the reason, keeping the last valid shape."""
     sc = scene_from_dict({"flow": {"capillary_number": 0.2}, "wall": {"height": 1.5}, "mesh": {"level": 2},
-                          "time": {"t_end": 0.5, "dt": 0.05, "scheme": "euler"}})  # ab2 stops at once (> 1/3)
+                          "time": {"t_end": 0.5, "dt": 0.05, "scheme": "euler"}})
     tr = run(sc)
-    assert tr.attrs["status"] == "failed" and "closes the gap" in tr.attrs["reason"]
+    assert tr.attrs["status"] == "failed" and "fixed point did not converge" in tr.attrs["reason"]
     contraction, gap = tr.contraction.values, tr.gap.values
     assert np.all(np.isfinite(contraction))  # reported every step near the wall
-    assert contraction[0] < 0.4 and contraction.max() > 0.9  # measured 0.36 ... 0.94, then 0.97 stops it
-    assert gap.min() > 0.2  # the last shape kept is a valid one
+    assert 0.3 < contraction[0] < 0.4 and 0.9 < contraction[:-1].max() < 1.0  # measured 0.357 ... 0.94
+    assert 1.0 < contraction[-1] < 1.1  # then 1.057, and the fixed point at t = 0.5 ...
+    assert "contracts by 1.2" in tr.attrs["reason"]  # ... starts from a plain update contracting by 1.2
+    assert 10 <= tr.shape_iterations.values.max() <= 16  # the fixed point past 0.9 (13)
+    assert 0.2 < gap.min() < 0.22  # measured 0.210: the last shape kept is a valid one
     assert np.all(np.abs(tr.volume.values / tr.volume.values[0] - 1) < sc.time.volume_tolerance)
 
 
-def test_lagged_update_names_the_largest_contracting_ca():
-    """The shape update's contraction grows in proportion to Ca: past the limit the run
-    stops and names the Ca that would contract, and that Ca does."""
-    def scene(ca):
+def test_a_fixed_point_that_does_not_converge_names_the_contracting_ca():
+    """The shape update's contraction grows in proportion to Ca: a fixed point stopped
+    before its tolerance names the Ca below which the plain update would contract within
+    time.contraction_limit, and that Ca does."""
+    def scene(ca, iterations, tolerance):
         return scene_from_dict({"flow": {"capillary_number": ca}, "wall": {"height": 2.0}, "mesh": {"level": 1},
-                                "time": {"t_end": 0.5, "dt": 0.05, "contraction_limit": 0.07, "contraction_gap": 10.0}})
-    tr = run(scene(0.1))  # measured contraction 0.055 ... 0.087
+                                "time": {"t_end": 0.5, "dt": 0.05, "fixed_point_iterations": iterations,
+                                         "fixed_point_tolerance": tolerance, "contraction_limit": 0.07}})
+    tr = run(scene(0.1, 2, 1e-12))
     assert tr.attrs["status"] == "failed"
     reason = tr.attrs["reason"]
-    assert "time.contraction_limit = 0.07" in reason
+    assert "did not converge in 2 iterations" in reason
     ca_ok = float(reason.split("flow.capillary_number < ")[1].split()[0])
-    assert 0.05 < ca_ok < 0.1
-    ok = run(scene(0.7 * ca_ok))
-    assert ok.attrs["status"] == "completed" and np.nanmax(ok.contraction.values) < 0.07
+    assert 0.1 < ca_ok < 0.13  # the plain update contracts by 0.060 at the first step (measured): 0.117
+    ok = run(scene(0.7 * ca_ok, 30, 1e-6))
+    assert ok.attrs["status"] == "completed"
+    assert 0.03 < np.nanmax(ok.contraction.values) < 0.07  # measured at the start of every step's iteration
 
 
-def test_ab2_lagged_update_is_refused_where_it_turns_unstable():
-    """Sphere, Ca = 0.2: AB2's extrapolated traction drives the shape error by
-    e+ = 2 J e - J e-, unstable once J has an eigenvalue below -1/3.  It grew into a 15%
-    volume blow-up before; now the run stops with the scheme named, while Euler's lagged
-    update (stable to 1) runs through with contraction 0.09-0.14, D = (5/4) Ca."""
+def test_ab2_adapts_its_extrapolation_where_full_extrapolation_turns_unstable():
+    """Sphere, Ca = 0.2: the lagged update contracts by up to 0.39 here (measured), past
+    the 1/3 at which AB2's full extrapolation e+ = 2 J e - J e- turns unstable (it grew
+    into a 15% volume blow-up once, then was refused).  With the extrapolation sized by the
+    measured contraction ab2 runs through with D = (5/4) Ca and theta = 45 degrees, where
+    Euler's lagged update lags by Omega dt."""
     def scene(scheme):
         return scene_from_dict({"flow": {"capillary_number": 0.2}, "mesh": {"level": 1},
                                 "time": {"t_end": 5.0, "dt": 0.05, "scheme": scheme, "volume_tolerance": 0.9}})
-    ab2 = run(scene("ab2"))
-    assert ab2.attrs["status"] == "failed" and "time.scheme = ab2" in ab2.attrs["reason"]
-    assert np.all(np.abs(ab2.volume.values / ab2.volume.values[0] - 1) < 0.07)  # stopped before the blow-up
-    euler = run(scene("euler"))
-    assert euler.attrs["status"] == "completed"
-    assert np.nanmax(euler.contraction.values) < 1 / 3
-    D = euler.taylor_deformation.values[-1]
-    assert abs(D / (1.25 * 0.2) - 1) < 0.05
-    assert abs(euler.volume.values[-1] / euler.volume.values[0] - 1) < 2 * D**2  # second order (nu = 0.3)
+    ab2, euler = run(scene("ab2")), run(scene("euler"))
+    assert ab2.attrs["status"] == euler.attrs["status"] == "completed"
+    assert 0.36 < np.nanmax(ab2.contraction.values) < 0.42  # measured 0.386
+    assert np.nanmax(euler.contraction.values) < 0.15  # 0.09-0.14: its error lies along slower modes
+    for tr in (ab2, euler):
+        D = tr.taylor_deformation.values[-1]
+        assert abs(D / (1.25 * 0.2) - 1) < 0.01  # measured -0.4% (ab2), -0.6% (euler)
+        assert abs(tr.volume.values[-1] / tr.volume.values[0] - 1) < 2 * D**2  # second order (nu = 0.3)
+    assert abs(ab2.inclination.values[-1] - 45.0) < 0.01  # measured 0.003
+    assert 45.0 - euler.inclination.values[-1] == pytest.approx(np.degrees(0.5 * 0.05), rel=0.1)  # 1.52 (Omega dt 1.43)
 
 
 def test_deformation_velocity_refuses_an_unstable_step_and_matches_the_relaxation_theory():
