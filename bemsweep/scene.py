@@ -7,6 +7,7 @@ Units: lengths in a, times in 1/gammadot (radius, viscosity and shear rate are 1
 
 import dataclasses
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,18 +16,32 @@ from bemsweep.errors import InputError
 from bemsweep.operators import ELEMENT_TYPES
 
 SHAPES = ("sphere", "prolate", "oblate", "ellipsoid")
+#: the thinnest body (minor over major axis) a scene may ask for
+MIN_ASPECT_RATIO = 1e-3
+#: the most time steps (time.t_end / time.dt) one run may take
+MAX_STEPS = 10**7
 
 
 def _number(key, value, lo=-math.inf, hi=math.inf, lo_open=False, hi_open=False, integer=False):
     kind = "an integer" if integer else "a number"
     if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
         raise InputError(f"{key} = {value!r}: must be {kind}")
-    bad = value < lo or value > hi or (lo_open and value == lo) or (hi_open and value == hi) or math.isnan(value)
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # an integer past the float range
+        finite = False
+    bad = not finite or value < lo or value > hi or (lo_open and value == lo) or (hi_open and value == hi)
     if bad:
-        left = "(" if lo_open else "["
-        right = ")" if hi_open else "]"
-        raise InputError(f"{key} = {value!r}: must be in {left}{lo:g}, {hi:g}{right}")
+        left = "(" if lo_open or lo == -math.inf else "["
+        right = ")" if hi_open or hi == math.inf else "]"
+        what = "in" if math.isfinite(lo) and math.isfinite(hi) else "a finite number in"
+        raise InputError(f"{key} = {value!r}: must be {what} {left}{lo:g}, {hi:g}{right}")
     return value
+
+
+def _name(key):
+    """A table or key name for a one-line message (control characters escaped)."""
+    return key if isinstance(key, str) and key.isprintable() else repr(key)
 
 
 def _boolean(key, value):
@@ -36,7 +51,9 @@ def _boolean(key, value):
 
 
 def _choice(key, value, choices):
-    if value not in choices:
+    # of the choice's kind too: true is not 1, nor 2.0 the integer 2 (and would change the point id)
+    if not any(value == c and isinstance(value, bool) == isinstance(c, bool)
+               and (not isinstance(c, numbers.Integral) or isinstance(value, numbers.Integral)) for c in choices):
         raise InputError(f"{key} = {value!r}: must be one of {', '.join(map(str, choices))}")
     return value
 
@@ -53,17 +70,25 @@ class Particle:
     def check(self):
         _choice("particle.shape", self.shape, SHAPES)
         _number("particle.aspect_ratio", self.aspect_ratio, 0.0, 1.0, lo_open=True)
-        if len(self.semi_axes) != 3:
-            raise InputError(f"particle.semi_axes = {list(self.semi_axes)!r}: must be three positive numbers")
-        for s in self.semi_axes:
-            _number("particle.semi_axes", s, 0.0, lo_open=True)
+        if self.aspect_ratio < MIN_ASPECT_RATIO:
+            raise InputError(f"particle.aspect_ratio = {self.aspect_ratio!r}: must be at least {MIN_ASPECT_RATIO:g} "
+                             "(a thinner body is past what the mesh resolves)")
+        axes = self.semi_axes
+        if not isinstance(axes, tuple) or len(axes) != 3:
+            shown = list(axes) if isinstance(axes, tuple) else axes
+            raise InputError(f"particle.semi_axes = {shown!r}: must be three positive numbers")
+        for s in axes:
+            _number("particle.semi_axes", s, 1e-6, 1e6)  # (its scale drops out: rescaled to unit volume)
+        if min(axes) < MIN_ASPECT_RATIO * max(axes):
+            raise InputError(f"particle.semi_axes = {list(axes)!r}: the smallest over the largest must be at least "
+                             f"{MIN_ASPECT_RATIO:g} (a thinner body is past what the mesh resolves)")
         _number("particle.poisson_ratio", self.poisson_ratio, 0.0, 0.5, hi_open=True)
         _number("particle.strain_limit", self.strain_limit, 0.0, 1.0, lo_open=True)
         if isinstance(self.orientation, tuple):
             if len(self.orientation) != 3:
                 raise InputError("particle.orientation: must be a number (deg) or a 3-vector rotation (deg)")
             for v in self.orientation:
-                _number("particle.orientation", v)
+                _number("particle.orientation", v, -360.0, 360.0)
         else:
             _number("particle.orientation", self.orientation, -360.0, 360.0)
 
@@ -115,9 +140,9 @@ class TimeSettings:
     t_end: float = 60.0
     dt: float = 0.02
     scheme: str | None = None  # None: ros2 with effects.deformation_velocity, else ab2 (Scene.time_scheme)
-    fixed_point_iterations: int = 0  # 0: the paper's lagged shape update
+    fixed_point_iterations: int = 0  # 0: the paper's lagged shape update (iterated only past contraction_limit)
     fixed_point_tolerance: float = 1e-6
-    contraction_limit: float = 1.0  # a shape update contracting slower than this stops the run
+    contraction_limit: float = 0.9  # past this contraction the lagged update gives way to the iterated fixed point
     contraction_gap: float = 1.0  # below this wall gap (a) the lagged update measures its contraction every step
     contraction_every: int = 10  # elsewhere every this many steps (0: at the start only); one more solve each
     volume_tolerance: float = 0.1  # |V / V0 - 1| beyond this stops the run (a blow-up guard: a
@@ -129,6 +154,10 @@ class TimeSettings:
 
         _number("time.t_end", self.t_end, 0.0, 1e6)
         _number("time.dt", self.dt, 0.0, 10.0, lo_open=True)
+        steps = self.t_end / self.dt  # (inf where it overflows)
+        if steps > MAX_STEPS:
+            raise InputError(f"time.t_end / time.dt = {self.t_end!r} / {self.dt!r} = {steps:.3g} steps: at most "
+                             f"{MAX_STEPS:.0e} (raise time.dt or lower time.t_end)")
         if self.scheme is not None:
             _choice("time.scheme", self.scheme, tuple(SCHEMES))
         _number("time.fixed_point_iterations", self.fixed_point_iterations, 0, 100, integer=True)
@@ -138,6 +167,16 @@ class TimeSettings:
         _number("time.contraction_every", self.contraction_every, 0, 10**6, integer=True)
         _number("time.volume_tolerance", self.volume_tolerance, 0.0, 1.0, lo_open=True)
         _number("time.record_every", self.record_every, 1, 10**6, integer=True)
+
+
+#: the time keys of the paper's lagged shape update (no other model reads them)
+SHAPE_UPDATE_KEYS = ("fixed_point_iterations", "fixed_point_tolerance", "contraction_limit", "contraction_gap",
+                     "contraction_every")
+
+#: scene keys added after point ids were first stored -> their default: a point that
+#: leaves one at its default keeps the id it had before the key existed (a new key with a
+#: default goes here, with the default it was introduced with; never change an entry)
+KEYS_ADDED_LATER = {}
 
 
 @dataclass(frozen=True)
@@ -193,6 +232,10 @@ class Scene:
         identity): the elastic settings of a rigid run, the axes a shape ignores."""
         d = self.to_dict()
         d["time"]["scheme"] = self.time_scheme
+        for key, default in KEYS_ADDED_LATER.items():  # at their default, as before they existed
+            table, name = key.split(".")
+            if d[table].get(name) == default:
+                d[table].pop(name)
         p = d["particle"]
         if self.particle.shape == "sphere":
             p.pop("aspect_ratio"), p.pop("semi_axes"), p.pop("orientation")
@@ -203,13 +246,13 @@ class Scene:
         p.pop("strain_limit")  # only decides a warning
         if not self.has_wall:
             d["mesh"].pop("gap_ratio")
+        if not self.is_elastic or self.full_coupling:  # the split's shape update only
+            for k in SHAPE_UPDATE_KEYS:
+                d["time"].pop(k)
         if not self.is_elastic:
             p.pop("poisson_ratio")
             d["mesh"].pop("elastic_order")
             d["flow"].pop("capillary_number")
-            for k in ("fixed_point_iterations", "fixed_point_tolerance", "contraction_limit", "contraction_gap",
-                      "contraction_every"):
-                d["time"].pop(k)
             d["effects"] = {"wall": self.has_wall}
         return d
 
@@ -245,14 +288,14 @@ def scene_from_dict(data, source="scene"):
     tables = {}
     for name, values in data.items():
         if name not in TABLES:
-            raise InputError(f"{name}: unknown table (allowed: {', '.join(TABLES)})")
+            raise InputError(f"{_name(name)}: unknown table (allowed: {', '.join(TABLES)})")
         if not isinstance(values, dict):
             raise InputError(f"{name}: must be a table")
         cls = TABLES[name]
         allowed = {f.name for f in dataclasses.fields(cls)}
         for key in values:
             if key not in allowed:
-                raise InputError(f"{name}.{key}: unknown key (allowed: {', '.join(sorted(allowed))})")
+                raise InputError(f"{name}.{_name(key)}: unknown key (allowed: {', '.join(sorted(allowed))})")
         kwargs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in values.items()}
         tables[name] = cls(**kwargs)
     if "wall" not in tables:
@@ -264,11 +307,17 @@ def read_toml(path):
     """A TOML file as a dict; a missing or malformed file is an InputError."""
     p = Path(path)
     try:
-        return tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    except OSError as exc:  # a folder, no permission
+        raise InputError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML (not UTF-8 text: {exc.reason} at byte {exc.start})") from None
+    except RecursionError:
+        raise InputError(f"{path}: not valid TOML (arrays or tables nested too deeply)") from None
+    except ValueError as exc:  # TOMLDecodeError, and an integer of over 4300 digits
+        raise InputError(f"{path}: not valid TOML ({' '.join(str(exc).split())})") from None
 
 
 def load_scene(path):

@@ -9,18 +9,25 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from bemsweep.errors import InputError
-from bemsweep.scene import TABLES, read_toml, scene_from_dict
+from bemsweep.scene import TABLES, _name, read_toml, scene_from_dict
 
-#: bump when a change to the numerics changes results: it is part of every point's identity
+#: the most grid points one sweep may have (every one is validated, its mesh built, before anything runs)
+MAX_POINTS = 100_000
+
+#: bump when a change to the numerics changes the results of every model: it is part of
+#: every point's identity
 MODEL_REVISION = 4
-#: the full coupling's own revision, in the identity of its points only (2: the corner-
-#: traction state at linear density; the split's results, and ids, did not change)
-FULL_COUPLING_REVISION = 2
+#: each elastic model's own revision, in the identity of its points only (bump the one
+#: whose results a change moves; tests/test_identity.py fails when results move alone):
+#: split 1 (ab2's extrapolation sized by the contraction, the fixed point past
+#: time.contraction_limit); full coupling 2 (the corner-traction state at linear density)
+MODEL_REVISIONS = {"split": 1, "full_coupling": 2}
 
 
 @dataclass(frozen=True)
@@ -60,13 +67,26 @@ def _digest(obj):
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=float).encode()).hexdigest()
 
 
+def model_family(scene):
+    """Which model computes the scene: "rigid", "split" (the paper's) or "full_coupling"."""
+    if scene.full_coupling:
+        return "full_coupling"
+    return "split" if scene.is_elastic else "rigid"
+
+
+def revisions(scene):
+    """The revisions in the scene's identity."""
+    out = {"model_revision": MODEL_REVISION}
+    family = model_family(scene)
+    if family in MODEL_REVISIONS:
+        out[f"{family}_revision"] = MODEL_REVISIONS[family]
+    return out
+
+
 def point_id(scene):
     """Identity of a sweep point: the hash of everything that changes its result (the
-    resolved scene and the model revision), 16 hex digits."""
-    identity = {"scene": scene.identity(), "model_revision": MODEL_REVISION}
-    if scene.full_coupling:
-        identity["full_coupling_revision"] = FULL_COUPLING_REVISION
-    return _digest(identity)[:16]
+    resolved scene and the revisions of its model), 16 hex digits."""
+    return _digest({"scene": scene.identity(), **revisions(scene)})[:16]
 
 
 def _scene_at(base, dotted):
@@ -81,28 +101,52 @@ def _scene_at(base, dotted):
         raise InputError(f"{exc} (at sweep point {where})") from None
 
 
+def _same(value):
+    """A hashable stand-in equal for values that make the same scene (1 and 1.0, not true)."""
+    if isinstance(value, bool):
+        return ("bool", value)
+    if isinstance(value, (int, float)):
+        return value
+    if isinstance(value, list):
+        return ("list", tuple(map(_same, value)))
+    return ("repr", repr(value))
+
+
 def _axis(key, spec):
     table, _, name = key.partition(".")
     if table not in TABLES or name not in {f.name for f in dataclasses.fields(TABLES[table])}:
-        raise InputError(f"sweep.{key}: unknown scene key (use a dotted key such as flow.capillary_number)")
+        raise InputError(f"sweep.{_name(key)}: unknown scene key (use a dotted key such as flow.capillary_number)")
     if isinstance(spec, dict):
         extra = set(spec) - {"start", "stop", "num"}
         if extra or not {"start", "stop", "num"} <= set(spec):
             raise InputError(f"sweep.{key}: a range needs exactly start, stop and num")
         num = spec["num"]
-        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-            raise InputError(f"sweep.{key}.num = {num!r}: must be an integer >= 1")
+        if isinstance(num, bool) or not isinstance(num, int) or not 1 <= num <= MAX_POINTS:
+            raise InputError(f"sweep.{key}.num = {num!r}: must be an integer in [1, {MAX_POINTS}]")
+        ends = []
         for k in ("start", "stop"):
             if isinstance(spec[k], bool) or not isinstance(spec[k], (int, float)):
                 raise InputError(f"sweep.{key}.{k} = {spec[k]!r}: must be a number")
-        values = tuple(float(v) for v in np.round(np.linspace(spec["start"], spec["stop"], num), 12))
+            try:
+                ends.append(float(spec[k]))
+            except OverflowError:  # an integer past the float range
+                ends.append(math.inf)
+            if not math.isfinite(ends[-1]):
+                raise InputError(f"sweep.{key}.{k} = {spec[k]!r}: must be a finite number")
+        if not math.isfinite(ends[1] - ends[0]):
+            raise InputError(f"sweep.{key}: the range from start = {ends[0]!r} to stop = {ends[1]!r} is too wide "
+                             "to divide")
+        raw = np.linspace(ends[0], ends[1], num)
+        with np.errstate(over="ignore", invalid="ignore"):  # rounding to 12 decimals overflows past ~1e296
+            rounded = np.round(raw, 12)
+        values = tuple(float(r if np.isfinite(r) else v) for r, v in zip(rounded, raw))
     elif isinstance(spec, list):
         if not spec:
             raise InputError(f"sweep.{key}: empty list; give at least one value")
         values = tuple(spec)
     else:
         raise InputError(f"sweep.{key} = {spec!r}: must be a list or a {{start, stop, num}} range")
-    if len(set(map(repr, values))) != len(values):
+    if len(set(map(_same, values))) != len(values):  # 1 and 1.0 too: the same scene
         raise InputError(f"sweep.{key}: repeated values")
     return Axis(key, values)
 
@@ -111,10 +155,18 @@ def sweep_from_dict(data, source="config"):
     if "sweep" not in data or not isinstance(data["sweep"], dict) or not data["sweep"]:
         raise InputError(f"{source}: needs a [sweep] table with at least one axis")
     base = {k: v for k, v in data.items() if k != "sweep"}
+    for name, table in base.items():  # (each point checks the keys; _scene_at needs tables)
+        if name not in TABLES:
+            raise InputError(f"{_name(name)}: unknown table (allowed: sweep, {', '.join(TABLES)})")
+        if not isinstance(table, dict):
+            raise InputError(f"{name}: must be a table")
     axes = tuple(_axis(k, v) for k, v in data["sweep"].items())
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
         raise InputError(f"sweep: two axes share the name {names!r}")
+    if math.prod(len(a.values) for a in axes) > MAX_POINTS:
+        raise InputError(f"sweep: the grid has {' x '.join(str(len(a.values)) for a in axes)} = "
+                         f"{math.prod(len(a.values) for a in axes)} points: at most {MAX_POINTS}")
     config = SweepConfig(base, axes)
     from bemsweep.dynamics import ParticleModel
 

@@ -1,0 +1,102 @@
+"""Point identity that survives the code's growth, and a fingerprint that catches results
+moving without a revision (bemsweep/sweep/config.py: MODEL_REVISION, MODEL_REVISIONS).
+
+The golden ids and the fingerprints are regression values: this code's own output, taken
+when they were last deliberately changed (the split's revision 1, 2026-12-15; the rigid
+and full-coupling ids and fingerprints are those of the code before it, unchanged)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from bemsweep import scene as scene_module
+from bemsweep.dynamics import simulate
+from bemsweep.scene import TimeSettings, scene_from_dict
+from bemsweep.sweep.config import model_family, point_id, revisions
+
+GOLDEN_IDS = {
+    "c45d05212c1abc50": {},
+    "18171e80ff775301": {"particle": {"shape": "prolate", "aspect_ratio": 0.5, "orientation": 10.0},
+                         "wall": {"height": 3.0}, "mesh": {"level": 1}},
+    "4d72277b1bf5ef0e": {"particle": {"shape": "prolate", "aspect_ratio": 0.5}, "flow": {"capillary_number": 0.1},
+                         "wall": {"height": 3.0}, "time": {"t_end": 40.0, "dt": 0.05}},
+    "a4606afb45c07858": {"flow": {"capillary_number": 0.1}, "effects": {"deformation_velocity": True}},
+}
+
+
+@pytest.mark.parametrize("pid", sorted(GOLDEN_IDS))
+def test_golden_ids_are_stable(pid):
+    """A change here loses every stored sweep's records: only a revision bump may do it
+    (then update these ids with it)."""
+    assert point_id(scene_from_dict(GOLDEN_IDS[pid])) == pid
+
+
+def test_a_key_added_with_a_default_keeps_existing_ids():
+    """Give TimeSettings a new knob (as a later version would) and register its default in
+    KEYS_ADDED_LATER: a point at the default keeps its id, one off it gets a new id."""
+    tables = GOLDEN_IDS["4d72277b1bf5ef0e"]
+    before = point_id(scene_from_dict(tables))
+    grown = dataclasses.make_dataclass("TimeSettings", [("new_knob", float, dataclasses.field(default=0.5))],
+                                       bases=(TimeSettings,), frozen=True)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setitem(scene_module.TABLES, "time", grown)
+        mp.setitem(scene_module.KEYS_ADDED_LATER, "time.new_knob", 0.5)
+        at_default = scene_from_dict(tables)
+        assert "new_knob" in at_default.to_dict()["time"]  # the key is really there
+        assert point_id(at_default) == before
+        off = scene_from_dict({**tables, "time": {**tables["time"], "new_knob": 0.7}})
+        assert point_id(off) != before
+        mp.delitem(scene_module.KEYS_ADDED_LATER, "time.new_knob")
+        assert point_id(at_default) != before  # unregistered, the new key would have moved every id
+
+
+def test_keys_a_model_does_not_read_leave_its_ids_alone():
+    full = scene_from_dict(GOLDEN_IDS["a4606afb45c07858"])
+    assert point_id(full) == point_id(full.replace(**{"time.contraction_limit": 0.5}))  # the split's only
+    split = scene_from_dict(GOLDEN_IDS["4d72277b1bf5ef0e"])
+    assert point_id(split) != point_id(split.replace(**{"time.contraction_limit": 0.5}))
+
+
+# one short run per model, its end state: centroid x, z, inclination, D, volume
+FINGERPRINT_CASES = {
+    "rigid": {"particle": {"shape": "prolate", "aspect_ratio": 0.5, "orientation": 20.0}, "wall": {"height": 2.0},
+              "mesh": {"level": 1}, "time": {"t_end": 1.0, "dt": 0.1}},
+    "split": {"particle": {"shape": "prolate", "aspect_ratio": 0.5, "orientation": 20.0},
+              "flow": {"capillary_number": 0.15}, "wall": {"height": 2.0}, "mesh": {"level": 1},
+              "time": {"t_end": 1.0, "dt": 0.1, "contraction_every": 1, "contraction_limit": 0.55}},
+    "full_coupling": {"particle": {"shape": "prolate", "aspect_ratio": 0.5, "orientation": 20.0},
+                      "flow": {"capillary_number": 0.15}, "effects": {"deformation_velocity": True},
+                      "wall": {"height": 2.0}, "mesh": {"level": 1}, "time": {"t_end": 1.0, "dt": 0.1}},
+}
+#: model -> (the revisions the values were taken at, the values); regression values (see the module docstring)
+FINGERPRINTS = {
+    "rigid": ({"model_revision": 4}, [1.93524716964, 2.00009367001, 8.3641346182, 0.333333333333, 4.17953261859]),
+    "split": ({"model_revision": 4, "split_revision": 1},
+              [1.93173830785, 2.00361980244, 17.9546374832, 0.443848074681, 4.18414478435]),
+    "full_coupling": ({"model_revision": 4, "full_coupling_revision": 2},
+                      [1.9675369816, 2.00783320078, 15.5472287623, 0.438048665959, 4.18544076244]),
+}
+
+
+@pytest.mark.parametrize("model", sorted(FINGERPRINT_CASES))
+def test_results_move_only_with_a_revision(model):
+    """Reruns are bitwise identical here; across machines (BLAS, thread counts) the end
+    state agrees to ~1e-12, so 1e-9 is a change of the numerics.  If this fails: results
+    moved, so bump the model's revision in bemsweep/sweep/config.py (old records are then
+    not reused) and record the new values and revisions here, with the date."""
+    sc = scene_from_dict(FINGERPRINT_CASES[model])
+    assert model_family(sc) == model
+    taken_at, expected = FINGERPRINTS[model]
+    rec, status, reason, _ = simulate(sc)
+    assert status == "completed", reason
+    values = [rec.centroid[-1][0], rec.centroid[-1][2], rec.inclination[-1], rec.taylor_deformation[-1],
+              rec.volume[-1]]
+    moved = not np.allclose(values, expected, rtol=1e-9, atol=0.0)
+    assert revisions(sc) == taken_at or moved, (
+        f"{model}: the revision changed but the results did not; undo the bump")
+    assert revisions(sc) != taken_at or not moved, (
+        f"{model}: results moved ({values} against {expected}) but the revision is still {taken_at}: bump it")
+    assert not moved and revisions(sc) == taken_at, f"{model}: record the new fingerprint {values} at {revisions(sc)}"
+    if model == "split":  # the case reaches ab2's adaptive extrapolation and the fixed point past the limit
+        assert 0.55 < np.nanmax(rec.contraction) < 0.6 and sum(rec.shape_iterations) > 0
