@@ -274,6 +274,26 @@ def measure_contraction(model, state, rates):
     return contraction
 
 
+class GrowingLagWatch:
+    """Has the lagged shape error started to grow since the contraction was last measured?
+    The second difference of u along the run keeps its sign while the motion is smooth;
+    an error multiplied every step by a negative root (the overshooting modes that ab2's
+    extrapolation feeds back once the contraction has outgrown its beta) flips it every
+    step, and grows.  Costs no fluid solve; a false alarm costs one measurement."""
+
+    def __init__(self):
+        self._last = []  # the last three displacements
+        self._second = None
+
+    def alarm(self, displacement):
+        self._last = [*self._last[-2:], displacement.ravel()]
+        if len(self._last) < 3:
+            return False
+        second = self._last[2] - 2.0 * self._last[1] + self._last[0]
+        previous, self._second = self._second, second
+        return previous is not None and second @ previous < 0.0 and second @ second > previous @ previous
+
+
 #: iterations of the shape's fixed point where the lagged update would not contract
 #: (time.fixed_point_iterations, when set, instead)
 FALLBACK_ITERATIONS = 30
@@ -373,6 +393,7 @@ def simulate(scene, progress=None, save_shapes=0):
     iterated = split and bool(ts.fixed_point_iterations)  # the user asks for the fixed point every step
     lagged = split and not iterated
     limit = contraction_limit(scene)
+    watch = GrowingLagWatch()
     for k in range(n_steps + 1):
         try:
             if rates is None:
@@ -400,9 +421,11 @@ def simulate(scene, progress=None, save_shapes=0):
             if unresolved:
                 raise StepFailure(f"the particle closed on the wall: {unresolved}")
             # the lagged update measures how fast it contracts: at the start, every
-            # time.contraction_every steps, and every step near the wall
+            # time.contraction_every steps, when its error starts to grow, and every step
+            # near the wall
             periodic = k % ts.contraction_every == 0 if ts.contraction_every else k == 0
-            if lagged and k < n_steps and (periodic or gap < ts.contraction_gap):
+            growing = lagged and watch.alarm(state.displacement)  # (every step: it keeps a history)
+            if lagged and k < n_steps and (periodic or growing or gap < ts.contraction_gap):
                 contraction = model.shape_contraction = measure_contraction(model, state, rates)
             elif lagged:
                 contraction = np.nan

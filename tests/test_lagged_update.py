@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bemsweep.classify import classify_regime
-from bemsweep.dynamics import FALLBACK_ITERATIONS, Rates, State, simulate
+from bemsweep.dynamics import FALLBACK_ITERATIONS, GrowingLagWatch, Rates, State, simulate
 from bemsweep.fixed_point import Anderson
 from bemsweep.scene import scene_from_dict
 from bemsweep.timesteppers import AB2_ERROR_RADIUS, SCHEMES
@@ -157,3 +157,40 @@ def test_past_the_contraction_limit_the_step_iterates_the_shape_to_its_fixed_poi
     assert abs(theta_past - theta_every) < 1e-3
     lag = theta_every - lagged.inclination.values[-1]
     assert lag == pytest.approx(np.degrees(0.5 * 0.1), rel=0.1)  # Omega dt, removed by the iteration
+
+
+def test_the_watch_alarms_on_a_growing_overshoot_only():
+    """Smooth motion (any polynomial or slow oscillation) keeps the second difference's
+    sign; an error of ratio -1.2 per step on top of it flips it and grows: alarm within a
+    few steps of the error passing the smooth part, then every step; a decaying one (-0.8)
+    stays quiet."""
+    t = np.arange(60) * 0.05
+    smooth = np.stack([np.sin(0.5 * t), 0.3 * t**2, np.cos(0.2 * t)], axis=1)
+
+    def alarms(ratio):
+        watch = GrowingLagWatch()
+        error = 1e-6 * ratio ** np.arange(60)
+        return [k for k in range(60) if watch.alarm(smooth[k] + error[k] * np.array([1.0, -1.0, 0.5]))]
+
+    assert alarms(0.0) == []
+    assert alarms(-0.8) == []
+    found = alarms(-1.2)
+    # the error's second difference (3.4 |e| along the 1.5-long direction) passes the smooth one (1.5e-3) at step 31
+    assert 28 <= found[0] <= 36, found  # measured: 33, then every other step, then every step
+    assert found[-10:] == list(range(50, 60))
+
+
+def test_a_contraction_that_outgrows_its_measurement_is_caught():
+    """Prolate r = 0.5 at Ca = 0.2, h = 3 (the paper's second row): while it tumbles the
+    contraction swings between 0.1 and 0.8 within a period.  Measured only every 10 steps,
+    ab2's beta fell behind it at t = 4 and the volume jumped by +59% (measured, level 1);
+    the watch measures when the error starts to grow, and the volume keeps the linear
+    model's own -14% ... 0 (measured -0.140 ... +0.001)."""
+    tr = run({"particle": {"shape": "prolate", "aspect_ratio": 0.5}, "flow": {"capillary_number": 0.2},
+              "wall": {"height": 3.0}, "mesh": {"level": 1},
+              "time": {"t_end": 8.0, "dt": 0.05, "volume_tolerance": 0.9}})
+    assert tr.attrs["status"] == "completed"
+    dv = tr.volume.values / tr.volume.values[0] - 1
+    assert -0.15 < dv.min() < -0.13 and dv.max() < 0.01
+    measured = np.isfinite(tr.contraction.values).sum()
+    assert 17 < measured < 161  # more than every 10th step (16), fewer than every step: 79 measured
