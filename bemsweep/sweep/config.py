@@ -146,8 +146,12 @@ def _axis(key, spec):
         values = tuple(spec)
     else:
         raise InputError(f"sweep.{key} = {spec!r}: must be a list or a {{start, stop, num}} range")
-    if len(set(map(_same, values))) != len(values):  # 1 and 1.0 too: the same scene
-        raise InputError(f"sweep.{key}: repeated values")
+    seen = set()
+    for v in values:  # 1 and 1.0 too: the same scene
+        if _same(v) in seen:
+            why = " (a range's values are rounded to 12 decimals)" if isinstance(spec, dict) else ""
+            raise InputError(f"sweep.{key}: repeated values: {v!r} twice{why}")
+        seen.add(_same(v))
     return Axis(key, values)
 
 
