@@ -281,6 +281,18 @@ def _merge(base, dotted):
     return out
 
 
+def _as_declared(cls, key, value):
+    """An integer given for a float key as that float (3 and 3.0 are one scene, one point id)."""
+    declared = next(f.type for f in dataclasses.fields(cls) if f.name == key)
+    floats = declared is float or float in getattr(declared, "__args__", ())
+    if floats and isinstance(value, int) and not isinstance(value, bool):
+        try:
+            return float(value)
+        except OverflowError:  # past the float range: left for the range check to name
+            return value
+    return value
+
+
 def scene_from_dict(data, source="scene"):
     """Build and validate a scene from nested tables; unknown keys are errors."""
     if not isinstance(data, dict):
@@ -296,7 +308,7 @@ def scene_from_dict(data, source="scene"):
         for key in values:
             if key not in allowed:
                 raise InputError(f"{name}.{_name(key)}: unknown key (allowed: {', '.join(sorted(allowed))})")
-        kwargs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in values.items()}
+        kwargs = {k: _as_declared(cls, k, tuple(v) if isinstance(v, list) else v) for k, v in values.items()}
         tables[name] = cls(**kwargs)
     if "wall" not in tables:
         tables["wall"] = Wall(None)

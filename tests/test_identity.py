@@ -100,3 +100,11 @@ def test_results_move_only_with_a_revision(model):
     assert not moved and revisions(sc) == taken_at, f"{model}: record the new fingerprint {values} at {revisions(sc)}"
     if model == "split":  # the case reaches ab2's adaptive extrapolation and the fixed point past the limit
         assert 0.55 < np.nanmax(rec.contraction) < 0.6 and sum(rec.shape_iterations) > 0
+
+
+def test_an_integer_for_a_float_key_is_the_same_point():
+    written_int = scene_from_dict({"wall": {"height": 3}, "flow": {"capillary_number": 1}, "time": {"t_end": 40}})
+    written_float = scene_from_dict({"wall": {"height": 3.0}, "flow": {"capillary_number": 1.0},
+                                     "time": {"t_end": 40.0}})
+    assert point_id(written_int) == point_id(written_float)
+    assert isinstance(written_int.wall.height, float) and isinstance(written_int.mesh.level, int)
