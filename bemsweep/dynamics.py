@@ -252,7 +252,8 @@ def _distinct(x, ref):
 
 def measure_contraction(model, state, rates):
     """Contraction factor of the shape update u -> F(u) at fixed (c, R): the secant
-    |F(u*) - u*| / |u* - u| (max norm) along the update u* = F(u), for one more fluid solve.
+    |F(u*) - u*| / |u* - u| (max norm) along the update u* = F(u), for one more fluid solve;
+    and whether the updates, summed (Aitken), would take the surface through the wall.
     A trial shape that a motion could not reach (through the wall) does not contract."""
     u1, _ = model.displacement(rates.traction_body)
     try:
@@ -263,15 +264,11 @@ def measure_contraction(model, state, rates):
     # the max norm: a dimple closing the gap moves few nodes, and a 2-norm would average it away
     step = np.abs(u1 - state.displacement).max()
     contraction = float(np.abs(u2 - u1).max() / step) if step > 0 else 0.0
+    closes_gap = False
     if model.wall and contraction < 1.0:
-        # Aitken: the updates sum to the fixed point; does its gap still lie above the wall?
         gap0, gap1 = rates.mesh.min_height, r1.mesh.min_height
-        limit_gap = gap1 - max(gap0 - gap1, 0.0) * contraction / (1.0 - contraction)
-        if limit_gap <= 0.0:
-            raise StepFailure(f"the shape update closes the gap: one update takes it from {gap0:.3g} a to "
-                              f"{gap1:.3g} a, contracting by {contraction:.3g}, and the updates sum to a surface "
-                              f"through the wall (Aitken estimate {limit_gap:.3g} a)")
-    return contraction
+        closes_gap = gap1 - max(gap0 - gap1, 0.0) * contraction / (1.0 - contraction) <= 0.0
+    return contraction, closes_gap
 
 
 class GrowingLagWatch:
@@ -285,13 +282,16 @@ class GrowingLagWatch:
         self._last = []  # the last three displacements
         self._second = None
 
-    def alarm(self, displacement):
+    def growth(self, displacement):
+        """The factor by which a sign-flipping second difference grew this step (0: none)."""
         self._last = [*self._last[-2:], displacement.ravel()]
         if len(self._last) < 3:
-            return False
+            return 0.0
         second = self._last[2] - 2.0 * self._last[1] + self._last[0]
         previous, self._second = self._second, second
-        return previous is not None and second @ previous < 0.0 and second @ second > previous @ previous
+        if previous is None or second @ previous >= 0.0 or second @ second <= previous @ previous:
+            return 0.0
+        return float(np.sqrt((second @ second) / (previous @ previous)))
 
 
 #: iterations of the shape's fixed point where the lagged update would not contract
@@ -322,7 +322,9 @@ def iterate_shape(model, state, tolerance, max_iterations):
         try:
             rates = model.rates(state)
         except StepFailure as exc:
-            raise StepFailure(f"the shape's fixed point gives an invalid surface ({exc})") from None
+            hint = ("; the split's quasi-static shape need not exist this near the wall (with "
+                    "effects.deformation_velocity = true a soft particle lifts off instead)") if model.wall else ""
+            raise StepFailure(f"the shape's fixed point gives an invalid surface ({exc}){hint}") from None
     scale = max(np.abs(u).max(), 1e-300)
     raise StepFailure(f"the shape's fixed point did not converge in {max_iterations} iterations (last relative "
                       f"change {residual / scale:.2g}, time.fixed_point_tolerance = {tolerance:g}; the plain update "
@@ -388,6 +390,7 @@ def simulate(scene, progress=None, save_shapes=0):
     contraction = np.nan
     imbalance = 0.0
     shape_iterations = 0
+    closes_gap, last_measured = False, 0.0
     rates = None
     split = bool(model.ca) and not model.deformation_velocity
     iterated = split and bool(ts.fixed_point_iterations)  # the user asks for the fixed point every step
@@ -424,11 +427,16 @@ def simulate(scene, progress=None, save_shapes=0):
             # time.contraction_every steps, when its error starts to grow, and every step
             # near the wall
             periodic = k % ts.contraction_every == 0 if ts.contraction_every else k == 0
-            growing = lagged and watch.alarm(state.displacement)  # (every step: it keeps a history)
-            if lagged and k < n_steps and (periodic or growing or gap < ts.contraction_gap):
-                contraction = model.shape_contraction = measure_contraction(model, state, rates)
+            growth = watch.growth(state.displacement) if lagged else 0.0  # (every step: it keeps a history)
+            if lagged and k < n_steps and (periodic or growth or gap < ts.contraction_gap):
+                contraction, closes_gap = measure_contraction(model, state, rates)
+                last_measured = contraction
+                # ab2's extrapolation follows it; where the error grows, the secant has missed
+                # the mode that grows: the contraction its growth implies (at most 1) instead
+                implied = min(step.contraction_of_root(growth, model.shape_contraction), 1.0) if growth else 0.0
+                model.shape_contraction = max(contraction, implied)
             elif lagged:
-                contraction = np.nan
+                contraction, closes_gap = np.nan, False
         except StepFailure as exc:
             status, reason = "failed", f"t = {state.time:.4g}: {exc}{_strain_note(model, rec)}"
             break
@@ -457,9 +465,10 @@ def simulate(scene, progress=None, save_shapes=0):
             if not np.all(np.isfinite(new_state.displacement)):
                 raise StepFailure("non-finite displacement")
             previous = rates
-            if iterated or (lagged and model.shape_contraction >= limit):
+            if iterated or (lagged and (last_measured >= limit or closes_gap)):
                 # the step's shape is its own traction's: the fixed point, where the lagged
-                # update would lag too far or not contract at all
+                # update would lag too far, not contract at all, or sum to a surface
+                # through the wall (then the fixed point decides whether one exists)
                 new_state, rates, plain, shape_iterations = iterate_shape(
                     model, new_state, ts.fixed_point_tolerance, ts.fixed_point_iterations or FALLBACK_ITERATIONS)
                 if iterated:

@@ -44,6 +44,12 @@ class TimeStepper(ABC):
     def __call__(self, model, state, rates, dt, previous):
         """(new state, relative traction imbalance removed)."""
 
+    def contraction_of_root(self, root, shape_contraction):
+        """The contraction |J| of the shape update whose lagged error grows by -``root``
+        per step (an overshooting mode, J < 0), for a scheme run at ``shape_contraction``:
+        the lagged error's recursion inverted.  Euler: e+ = J e."""
+        return root
+
 
 def _blend(a, wa, b, wb):
     return None if a is None else wa * a + wb * b
@@ -94,6 +100,11 @@ class AdamsBashforth2(TimeStepper):
             return 1.0
         return float(np.clip(radius * (radius - c) / ((1.0 + radius) * c), 0.0, 1.0))
 
+    def contraction_of_root(self, root, shape_contraction):
+        """mu^2 - (1 + beta) J mu + beta J = 0 at mu = -root: |J| = root^2 / ((1 + beta) root + beta)."""
+        beta = self.extrapolation(shape_contraction)
+        return root**2 / ((1.0 + beta) * root + beta)
+
     def __call__(self, model, state, rates, dt, previous):
         if previous is None:
             return SCHEMES["euler"](model, state, rates, dt, None)
@@ -113,6 +124,10 @@ class Heun(TimeStepper):
 
     def amplification(self, z):
         return abs(1.0 + z + 0.5 * z * z)
+
+    def contraction_of_root(self, root, shape_contraction):
+        """e+ = J^2 e (a negative root needs a complex J)."""
+        return np.sqrt(root)
 
     def __call__(self, model, state, rates, dt, previous):
         u_pred, _ = model.new_displacement(state, dt, rates.traction_body, rates.displacement_rate, rates)

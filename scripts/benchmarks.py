@@ -279,22 +279,67 @@ def sweep_efficiency_table(configs, repeat):
         print(f"{config:>22} {points:6d} {t1:13.1f} {t2:13.1f} {tj:8.1f} {t1 / (2 * tj):6.1%} {t2 / (2 * tj):6.1%}")
 
 
+def lagged_update_table(cas=(0.05, 0.15), dts=(0.08, 0.04, 0.02)):
+    """The split's schemes: theta and D at t = 4 against ab2 at dt = 0.0025 (prolate
+    r = 0.5, unbounded, level 1), the observed order and the time per step.  "ab2, beta 0"
+    is ab2's motion with the paper's plain lag (no traction extrapolation)."""
+    from bemsweep.dynamics import simulate
+    from bemsweep.scene import scene_from_dict
+    from bemsweep.timesteppers import AdamsBashforth2
+
+    adaptive = AdamsBashforth2.extrapolation
+
+    def run(ca, dt, scheme):
+        AdamsBashforth2.extrapolation = staticmethod(lambda c: 0.0) if scheme == "ab2, beta 0" else adaptive
+        scene = scene_from_dict({"particle": {"shape": "prolate", "aspect_ratio": 0.5},
+                                 "flow": {"capillary_number": ca}, "mesh": {"level": 1},
+                                 "time": {"t_end": 4.0, "dt": dt, "scheme": scheme.split(",")[0],
+                                          "volume_tolerance": 0.5}})
+        t = time.perf_counter()
+        rec, status, reason, _ = simulate(scene)
+        assert status == "completed", reason
+        return (rec.inclination[-1], rec.taylor_deformation[-1], (time.perf_counter() - t) / len(rec.time),
+                np.nanmax(rec.contraction))
+
+    print("\n## The split's lagged shape update: error at t = 4 against ab2 at dt 0.0025 (prolate r = 0.5, level 1)")
+    print(f"{'Ca':>5} {'scheme':>12} {'dt':>6} {'theta err deg':>13} {'D err':>9} {'ms/step':>8} {'max contraction':>15}")
+    try:
+        run(0.05, 0.1, "ab2")  # compile
+        for ca in cas:
+            theta_ref, d_ref, _, _ = run(ca, 0.0025, "ab2")
+            for scheme in ("ab2", "ab2, beta 0", "euler", "rk2"):
+                errors = []
+                for dt in dts:
+                    theta, d, per_step, contraction = run(ca, dt, scheme)
+                    errors.append(abs(theta - theta_ref))
+                    print(f"{ca:5.2f} {scheme:>12} {dt:6.3f} {theta - theta_ref:13.2e} {d - d_ref:9.2e} "
+                          f"{1e3 * per_step:8.2f} {contraction:15.3f}")
+                order = np.log2(errors[-2] / errors[-1])
+                print(f"{'':5} {scheme:>12} observed order of theta {order:.2f}")
+    finally:
+        AdamsBashforth2.extrapolation = adaptive
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="levels 2-3 only, one repeat")
     ap.add_argument("--plot", default="bench-step-cost.png", help="where to draw the step cost against N")
     ap.add_argument("--sweep", nargs="*", default=["configs/quick.toml"], metavar="CONFIG",
                     help="sweeps whose 2-job parallel efficiency to measure (configs/paper.toml: ~8 min)")
-    ap.add_argument("--only", choices=("step",), help="run only the coupled-step table (levels 1-3)")
+    ap.add_argument("--only", choices=("step", "lagged"),
+                    help="run only the coupled-step table (levels 1-3) or the split's lagged-update table")
     args = ap.parse_args()
     repeat = 1 if args.quick else 3
     if args.only == "step":
         return step_cost_table((1, 2, 3), args.plot)
+    if args.only == "lagged":
+        return lagged_update_table()
     print(f"numba threads: {numba.get_num_threads()}, cores: {os.cpu_count()}")
     mobility_table((2, 3) if args.quick else (2, 3, 4), repeat)
     cases = [(2, 1), (2, 2), (3, 1)] if args.quick else [(2, 1), (2, 2), (3, 1), (3, 2), (4, 1)]
     compliance_table(cases, repeat)
     step_cost_table((1, 2, 3) if args.quick else (1, 2, 3, 4), args.plot)
+    lagged_update_table()
     stokeslet_table(8000, repeat)
     sweep_efficiency_table(args.sweep, 1 if args.quick else 2)
 

@@ -123,19 +123,20 @@ def run(tables):
 
 def test_default_numerics_run_the_thin_prolate_that_ab2_used_to_stop():
     """The issue's case at level 1: prolate r = 0.4, Ca = 0.1, h = 3, gammadot dt = 0.04.
-    The lagged update contracts by up to 0.80 here (measured), where full extrapolation
-    stopped at 1/3; with default numerics it tumbles, with rk2's period to 0.2%
-    (measured: ab2 9.735, rk2 9.716 — a regression value from this code at level 1)."""
+    The lagged update contracts by up to 0.78 here (measured), where full extrapolation
+    stopped at 1/3; with default numerics it tumbles with period 9.748 (a regression value,
+    this code at level 1), rk2's at the same step to 0.02% (9.7467) at 70% of its time;
+    ab2 at dt 0.02 / 0.01 gives 9.734 / 9.725: first order where beta has fallen."""
     tables = {"particle": {"shape": "prolate", "aspect_ratio": 0.4}, "flow": {"capillary_number": 0.1},
               "wall": {"height": 3.0}, "mesh": {"level": 1}, "time": {"t_end": 40.0, "dt": 0.04}}
     tr = run(tables)
     assert tr.attrs["status"] == "completed", tr.attrs["reason"]
     contraction = tr.contraction.values
-    assert 0.75 < np.nanmax(contraction) < 0.85  # past 1/3: beta fell, no fixed-point iteration needed
+    assert 0.7 < np.nanmax(contraction) < 0.85  # past 1/3: beta fell, no fixed-point iteration needed
     assert np.all(tr.shape_iterations.values == 0)
     c = classify_regime(tr)
     assert c.regime == "tumbling"
-    assert c.period == pytest.approx(9.716, rel=3e-3)
+    assert c.period == pytest.approx(9.7467, rel=5e-4)
 
 
 def test_past_the_contraction_limit_the_step_iterates_the_shape_to_its_fixed_point():
@@ -170,7 +171,7 @@ def test_the_watch_alarms_on_a_growing_overshoot_only():
     def alarms(ratio):
         watch = GrowingLagWatch()
         error = 1e-6 * ratio ** np.arange(60)
-        return [k for k in range(60) if watch.alarm(smooth[k] + error[k] * np.array([1.0, -1.0, 0.5]))]
+        return [k for k in range(60) if watch.growth(smooth[k] + error[k] * np.array([1.0, -1.0, 0.5]))]
 
     assert alarms(0.0) == []
     assert alarms(-0.8) == []
