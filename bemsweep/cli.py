@@ -6,7 +6,8 @@ import click
 import numpy as np
 
 from bemsweep import __version__
-from bemsweep.errors import InputError
+from bemsweep.errors import EnvironmentFault, InputError
+from bemsweep.interrupts import interrupted
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -59,12 +60,13 @@ def simulate(scene_file, out, save_shapes, quiet):
     from bemsweep.classify import classify_regime
     from bemsweep.dynamics import simulate as run
     from bemsweep.scene import load_scene
-    from bemsweep.trajectory import make_trajectory, write_dataset
+    from bemsweep.trajectory import check_writable, make_trajectory, write_dataset
 
     scene = load_scene(scene_file)
     if save_shapes < 0:
         raise InputError(f"--save-shapes = {save_shapes}: must be >= 0")
     out = Path(out) if out else Path(scene_file).with_suffix(".nc")
+    check_writable(out)
     bar = tqdm(total=int(round(scene.time.t_end / scene.time.dt)), unit="step", disable=quiet, leave=False)
 
     def progress(k, n):
@@ -142,12 +144,15 @@ def _write_phase(folder, **classifier_options):
 @click.option("--out", "-o", type=click.Path(file_okay=False), required=True, help="sweep folder")
 @click.option("--jobs", "-j", type=int, default=None, help="local worker processes (default: all cores)")
 @click.option("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
-@click.option("--retry-failed", is_flag=True, help="run failed points again")
+@click.option("--retry-failed", is_flag=True, help="run failed points again (error points always run again)")
 @click.option("--update", is_flag=True, help="allow a changed config in an existing folder (records stay)")
 @click.option("--quiet", "-q", is_flag=True, help="no progress bar")
 @click.option("--dry-run", is_flag=True, help="estimate time and memory from a short calibration; run nothing")
 def run(config_file, out, jobs, scheduler, retry_failed, update, quiet, dry_run):
-    """Run the sweep in CONFIG_FILE into OUT: one record per point, then OUT/phase.nc."""
+    """Run the sweep in CONFIG_FILE into OUT: one record per point, then OUT/phase.nc.
+
+    A point is completed, failed (the physics stopped it: kept, rerun with --retry-failed)
+    or an error (an unexpected exception: rerun by the next run)."""
     import os
 
     from bemsweep.sweep import SweepStore, load_sweep, run_sweep
@@ -173,8 +178,11 @@ def run(config_file, out, jobs, scheduler, retry_failed, update, quiet, dry_run)
     store, counts = run_sweep(config, out, jobs=jobs, scheduler=scheduler, retry_failed=retry_failed,
                               update=update, progress=not quiet)
     ds = _write_phase(store.root)
+    errors = counts["error"]
     click.echo(f"{counts['total']} points: {counts['skipped']} already done, {counts['completed']} completed, "
-               f"{counts['failed']} failed")
+               f"{counts['failed']} failed, {errors} error{'s' if errors != 1 else ''}"
+               + (" (an unexpected exception, see the reason in phase.nc; the next run retries them)"
+                  if errors else ""))
     click.echo(f"records: {store.runs}/  phase: {store.root / 'phase.nc'}")
     if "transition_aspect_ratio" in ds:
         tr = ds["transition_aspect_ratio"]
@@ -222,20 +230,29 @@ def accuracy(out, quick):
 
 
 def main(argv=None):
-    """Entry point: bad input is one line on stderr and exit status 2."""
+    """Entry point: bad input or an environment fault is one line on stderr and exit
+    status 2; Ctrl-C is one line and 130."""
     try:
         cli.main(args=argv, prog_name="bemsweep", standalone_mode=False)
-    except InputError as exc:
+    except (InputError, EnvironmentFault) as exc:
         click.echo(f"bemsweep: error: {exc}", err=True)
         sys.exit(2)
     except (click.exceptions.Abort, KeyboardInterrupt):
-        click.echo("bemsweep: interrupted; every finished point is saved, rerun the command to resume", err=True)
-        sys.exit(130)
+        _interrupted()
+    except SystemError as exc:
+        if not interrupted(exc):
+            raise
+        _interrupted()
     except click.ClickException as exc:
         exc.show()
         sys.exit(2 if isinstance(exc, click.UsageError) else exc.exit_code)
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
+
+
+def _interrupted():
+    click.echo("bemsweep: interrupted; every finished point is saved, rerun the command to resume", err=True)
+    sys.exit(130)
 
 
 if __name__ == "__main__":

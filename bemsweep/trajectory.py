@@ -2,8 +2,7 @@
 
 Files are NetCDF (xarray) with dims ``time`` and ``component`` (x, y, z); the full scene
 (as TOML), the capillary number, its definition, the run status and the package version
-are global attributes.  Writes are atomic: a temporary file in the same folder, then a
-rename, so a reader never sees half a file and a crash never clobbers an old one.
+are global attributes.  Writes are atomic (:func:`atomic_write`).
 """
 
 import datetime as _dt
@@ -16,8 +15,12 @@ import numpy as np
 import xarray as xr
 
 from bemsweep import __version__
+from bemsweep.errors import os_faults
+from bemsweep.interrupts import interrupt_deferred
 
 CA_DEFINITION = "mu*gammadot/G"
+#: the ending of the temporary files of atomic writes (never read as results)
+TEMP_SUFFIX = ".tmp"
 _UMASK = os.umask(0o022)  # read once (changing it per write would race with other threads)
 os.umask(_UMASK)
 
@@ -34,6 +37,8 @@ VARIABLES = {
     "contraction": (("time",), "1", "contraction factor of the shape update (NaN: not measured at this step)"),
     "traction_imbalance": (("time",), "1", "relative net force/torque removed from the traction before the elastic solve"),
     "max_strain": (("time",), "1", "largest relative length change of an element edge (elastic displacement)"),
+    "shape_iterations": (("time",), "1", "updates of the shape's fixed point in the step to this time "
+                                         "(0: the lagged update)"),
 }
 
 
@@ -106,22 +111,64 @@ def make_trajectory(record, scene, status, reason="", shapes=()):
 
 
 def write_dataset(ds, path):
-    """Atomic NetCDF write: a temporary file beside ``path``, then a rename."""
+    """Atomic NetCDF write (:func:`atomic_write`)."""
+
+    def write(tmp):
+        try:
+            ds.to_netcdf(tmp, engine="netcdf4")
+        except (OSError, RuntimeError):
+            # netCDF reports a failed write() as "NetCDF: HDF error": ask the disk for its reason
+            _check_room(tmp, ds.nbytes + 2**20)
+            raise
+
+    return atomic_write(path, write)
+
+
+def atomic_write(path, write):
+    """Write ``path`` atomically: ``write(tmp)`` fills a temporary file beside it, which is
+    synced and renamed over ``path``, so a reader never sees half a file and a failure never
+    clobbers an old one.  A failed write removes the temporary file; an OSError (a full disk,
+    no permission) becomes an EnvironmentFault naming ``path`` and the reason."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        ds.to_netcdf(tmp, engine="netcdf4")
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with interrupt_deferred(), os_faults(f"cannot write {path}"):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_SUFFIX, dir=path.parent)
+        os.close(fd)
+        try:
+            write(tmp)
+            _fsync(tmp)  # a deferred write error (NFS, a full disk) surfaces here, before the rename
+            os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual mode
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
     return path
+
+
+def check_writable(path):
+    """Fail now, not after a long run, if ``path`` cannot be written (EnvironmentFault)."""
+    path = Path(path)
+    with os_faults(f"cannot write {path}"):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=path.parent).close()
+
+
+def _fsync(path):
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _check_room(path, nbytes):
+    """Raise the OSError the file system gives when ``path`` cannot grow by ``nbytes``."""
+    with open(path, "ab", buffering=0) as f:
+        f.write(bytes(nbytes))
+        os.fsync(f.fileno())
 
 
 def read_dataset(path):
     """Load a file fully into memory (and close it, so it can be replaced)."""
-    with xr.open_dataset(path, engine="netcdf4") as ds:
+    with interrupt_deferred(), xr.open_dataset(path, engine="netcdf4") as ds:
         return ds.load()

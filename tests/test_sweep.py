@@ -71,6 +71,7 @@ def test_a_killed_sweep_resumes_without_redoing_finished_points(tmp_path):
     assert len(after) == 16
     for name, stamp in before.items():
         assert after[name] == stamp, f"{name} was recomputed"
+    assert not list((out / "runs").glob(".*")), "a temporary file the kill left is cleared"
     full = tmp_path / "full"
     assert cli("run", cfg, "--out", full, "-j", "2", "-q").returncode == 0
     same_phase(out / "phase.nc", full / "phase.nc")

@@ -9,7 +9,8 @@ from bemsweep.classify import REGIMES, classify_regime
 from bemsweep.sweep.config import point_id
 from bemsweep.trajectory import toml_dumps, provenance
 
-STATUS = ("missing", "completed", "failed")
+#: the phase dataset's status codes: "missing" (no record yet), then a record's status
+STATUS = ("missing", "completed", "failed", "error")
 AXIS_UNITS = {"capillary_number": "1", "aspect_ratio": "1", "height": "a", "poisson_ratio": "1",
               "orientation": "degree", "level": "1", "dt": "1/gammadot", "t_end": "1/gammadot"}
 FIELDS = {
@@ -36,7 +37,8 @@ def build_phase(config, store, **classifier_options):
             reasons[idx] = "not run"
             continue
         ds = store.read(pid)
-        status[idx] = STATUS.index("completed" if ds.attrs.get("status") == "completed" else "failed")
+        run_status = ds.attrs.get("status")
+        status[idx] = STATUS.index(run_status if run_status in STATUS[1:] else "failed")
         c = classify_regime(ds, **classifier_options)
         regime[idx] = c.regime_code
         for k in FIELDS:
@@ -56,7 +58,7 @@ def build_phase(config, store, **classifier_options):
         "status": (dims, status, {"long_name": "run status", "units": "1",
                                   "flag_values": np.arange(len(STATUS), dtype=np.int8),
                                   "flag_meanings": " ".join(STATUS)}),
-        "reason": (dims, reasons.astype(str), {"long_name": "why a point is unclassified or failed"}),
+        "reason": (dims, reasons.astype(str), {"long_name": "why a point is unclassified, failed or an error"}),
     }
     for k, (units, long_name) in FIELDS.items():
         data[k] = (dims, fields[k], {"units": units, "long_name": long_name})

@@ -2,22 +2,37 @@
 
 Workers only compute: each returns its trajectory dataset, and the parent writes it at
 once (atomically) as the point's record, so a killed sweep loses at most the points that
-were running.  A point that raises is returned as a failed record with the reason; it
-never stops the sweep.
+were running.  A point ends "completed" or "failed" (the physics' own verdict, with its
+reason), or "error": an exception the physics did not expect (a bug, or a fault such as
+memory), recorded with its type, message and place.  Neither stops the sweep.  Error
+points run again on the next run (the cause may have been passing); failed ones with
+``retry_failed``.  A Dask worker that dies mid-point has the point rerun elsewhere by the
+scheduler (an error record once its workers have died too often).  What stops a sweep
+(Ctrl-C, a failed write, a lost scheduler or local worker) keeps every record written.
 """
 
+import logging
 import os
+import signal
 import time
 import traceback
-
-import numpy as np
+import warnings
+from contextlib import ExitStack, closing
+from pathlib import Path
 
 from bemsweep.dynamics import Record, simulate
+from bemsweep.errors import EnvironmentFault, InputError
+from bemsweep.interrupts import interrupted, interrupts_remembered
 from bemsweep.scene import scene_from_dict
 from bemsweep.sweep.config import point_id
 from bemsweep.sweep.cost import relative_cost
 from bemsweep.sweep.store import SweepStore
 from bemsweep.trajectory import make_trajectory
+
+#: what a point's record can say (its ``status`` attribute)
+STATUSES = ("completed", "failed", "error")
+#: seconds to wait for a Dask scheduler before giving up
+CONNECT_TIMEOUT_S = 5
 
 
 def run_point(scene_dict, threads=1):
@@ -29,25 +44,34 @@ def run_point(scene_dict, threads=1):
     t0 = time.perf_counter()
     try:
         record, status, reason, _ = simulate(scene)
-    except Exception as exc:  # noqa: BLE001 - a point's failure is data, not a crash
-        record, status = Record.empty(), "failed"
-        reason = f"{type(exc).__name__}: {exc} ({traceback.extract_tb(exc.__traceback__)[-1].name})"
+    except Exception as exc:  # noqa: BLE001 - not the physics' verdict: kept as an error record
+        if interrupted(exc):
+            raise KeyboardInterrupt from None
+        record, status, reason = Record.empty(), "error", describe_error(exc)
     ds = make_trajectory(record, scene, status, reason)
     ds.attrs["wall_time_s"] = time.perf_counter() - t0
     return point_id(scene), ds
 
 
+def describe_error(exc):
+    """"Type: message (file:line in function)" at the innermost frame of ``exc``."""
+    tb = traceback.extract_tb(exc.__traceback__)
+    where = f" ({Path(tb[-1].filename).name}:{tb[-1].lineno} in {tb[-1].name})" if tb else ""
+    return f"{type(exc).__name__}: {exc}{where}"
+
+
 def pending_points(config, store, retry_failed=False):
-    """Points without a usable record: missing, unreadable, or failed (with retry),
-    longest first (the last points to start are then the short ones, which balances
-    the workers).  Grid points with the same identity (an axis the scene ignores) run once."""
+    """Points without a usable record: missing, unreadable, an error, or failed (with
+    ``retry_failed``), longest first (the last points to start are then the short ones,
+    which balances the workers).  Grid points with the same identity (an axis the scene
+    ignores) run once."""
     todo = {}
     for idx, scene in config.points():
         pid = point_id(scene)
         if pid in todo:
             continue
         status = store.status(pid)
-        if status is None or (status != "completed" and retry_failed):
+        if status in (None, "error") or (status == "failed" and retry_failed):
             todo[pid] = scene
     return sorted(todo.items(), key=lambda item: -relative_cost(item[1]))  # stable: ties keep the grid order
 
@@ -56,52 +80,93 @@ def run_sweep(config, out, jobs=None, scheduler=None, retry_failed=False, update
     """Run every pending point of ``config`` into ``out``; returns the store and counts."""
     store = SweepStore(out)
     store.check(config, update=update)  # before the lock file is made in a foreign folder
-    with store.lock():
+    with ExitStack() as stack:
+        client = stack.enter_context(connect(scheduler)) if scheduler else None  # before anything is written
+        stack.enter_context(store.lock())
         store.claim(config, update=update)
-        return store, _run_pending(config, store, jobs, scheduler, retry_failed, progress)
+        return store, _run_pending(config, store, jobs, client, retry_failed, progress)
 
 
-def _run_pending(config, store, jobs, scheduler, retry_failed, progress):
+def connect(address, timeout=CONNECT_TIMEOUT_S):
+    """A Dask client of the scheduler at ``address``; EnvironmentFault if none answers."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InputError("--scheduler needs dask.distributed: pip install 'bemsweep[distributed]'") from None
+    try:
+        return Client(address, timeout=timeout)
+    except (OSError, ValueError) as exc:  # no answer in time; a malformed address
+        raise EnvironmentFault(f"--scheduler {address}: cannot reach a Dask scheduler ({exc})") from None
+
+
+def _run_pending(config, store, jobs, client, retry_failed, progress):
     from tqdm import tqdm
 
     todo = pending_points(config, store, retry_failed)
     total = len({point_id(scene) for _, scene in config.points()})
-    counts = {"total": total, "skipped": total - len(todo), "completed": 0, "failed": 0}
+    counts = {"total": total, "skipped": total - len(todo), **dict.fromkeys(STATUSES, 0)}
     if not todo:
         return counts
     jobs = jobs or os.cpu_count() or 1
     threads = max(1, (os.cpu_count() or 1) // jobs)
-    bar = tqdm(total=len(todo), unit="point", disable=not progress, desc="sweep")
-    results = (_dask_results(todo, scheduler, threads) if scheduler
-               else _joblib_results(todo, jobs, threads))
-    for pid, ds in results:
-        store.write(pid, ds)
-        counts[ds.attrs["status"] if ds.attrs["status"] == "completed" else "failed"] += 1
-        bar.update(1)
-        running = min(jobs if not scheduler else len(todo), len(todo) - bar.n)
-        bar.set_postfix(running=running, failed=counts["failed"])
-    bar.close()
+    results = _dask_results(todo, client, threads) if client else _joblib_results(todo, jobs, threads)
+    # closing: on Ctrl-C or a fault the workers stop now, not at exit
+    with (interrupts_remembered(), closing(results),
+          tqdm(total=len(todo), unit="point", disable=not progress, desc="sweep") as bar):
+        for pid, ds in results:
+            if interrupted():  # swallowed inside the point (jobs = 1): its record may be wrong
+                raise KeyboardInterrupt
+            store.write(pid, ds)
+            counts[ds.attrs["status"]] += 1
+            bar.update(1)
+            running = min(jobs if not client else len(todo), len(todo) - bar.n)
+            bar.set_postfix(running=running, failed=counts["failed"], error=counts["error"])
     return counts
 
 
 def _joblib_results(todo, jobs, threads):
-    if jobs == 1:
-        return (run_point(scene.to_dict(), threads) for _, scene in todo)
+    if jobs == 1:  # in this process
+        for _, scene in todo:
+            yield run_point(scene.to_dict(), threads)
+        return
     from joblib import Parallel, delayed
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
 
     # one point per task, dispatched in the (longest first) order of ``todo``
-    return Parallel(n_jobs=jobs, return_as="generator_unordered", batch_size=1)(
-        delayed(run_point)(scene.to_dict(), threads) for _, scene in todo
-    )
-
-
-def _dask_results(todo, scheduler, threads):
-    from distributed import Client, as_completed
-
-    client = Client(scheduler)
     try:
-        futures = client.map(run_point, [s.to_dict() for _, s in todo], threads=threads, pure=False)
-        for fut in as_completed(futures):
-            yield fut.result()
-    finally:
-        client.close()
+        with warnings.catch_warnings():  # stopped early (Ctrl-C, a fault), joblib warns of the tasks left
+            warnings.filterwarnings("ignore", ".*adjusting the input task iterator", UserWarning)
+            yield from Parallel(n_jobs=jobs, return_as="generator_unordered", batch_size=1,
+                                initializer=_ignore_interrupt)(
+                delayed(run_point)(scene.to_dict(), threads) for _, scene in todo
+            )
+    except TerminatedWorkerError:
+        raise EnvironmentFault("a worker process died (killed, or out of memory?); every finished point is "
+                               "saved, rerun the command to resume") from None
+
+
+def _ignore_interrupt():
+    """In each local worker: Ctrl-C at a terminal reaches them too, and the parent stops them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _dask_results(todo, client, threads):
+    from concurrent.futures import CancelledError
+
+    from distributed import as_completed
+    from distributed.scheduler import KilledWorker
+
+    address = client.scheduler.address
+    futures = client.map(run_point, [s.to_dict() for _, s in todo], threads=threads, pure=False)
+    scenes = {f.key: s for f, (_, s) in zip(futures, todo)}
+    for fut in as_completed(futures):
+        try:
+            result = fut.result()
+        except KilledWorker as exc:  # every worker that tried it died: an error, rerun next time
+            scene = scenes[fut.key]
+            result = point_id(scene), make_trajectory(Record.empty(), scene, "error", describe_error(exc))
+        except (OSError, CancelledError):  # the tasks catch their own: this is the connection
+            logging.getLogger("distributed.client").setLevel(logging.CRITICAL)  # or closing logs a traceback
+            raise EnvironmentFault(f"--scheduler {address}: lost the connection to the Dask scheduler; "
+                                   "every finished point is saved, rerun the command to resume") from None
+        yield result

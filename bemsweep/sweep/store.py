@@ -5,19 +5,20 @@
     DIR/phase.nc          the phase dataset, rebuilt from the records
 
 Every file is written atomically, so a killed sweep leaves only whole records, and a
-rerun finds them by the point identity (``bemsweep.sweep.config.point_id``).
+rerun finds them by the point identity (``bemsweep.sweep.config.point_id``).  A folder
+that cannot be made or written, or a write that fails (a full disk), is an
+EnvironmentFault naming the path; the records already written stay.
 """
 
 import fcntl
-import os
-import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
 import xarray as xr
 
-from bemsweep.errors import InputError
-from bemsweep.trajectory import toml_dumps, read_dataset, write_dataset
+from bemsweep.errors import InputError, os_faults
+from bemsweep.interrupts import interrupt_deferred
+from bemsweep.trajectory import TEMP_SUFFIX, atomic_write, read_dataset, toml_dumps, write_dataset
 
 
 class SweepStore:
@@ -33,27 +34,34 @@ class SweepStore:
         """Refuse a DIR of another config (unless ``update``: its records stay) or a
         non-empty folder that is not a sweep; writes nothing."""
         text = toml_dumps(config.to_dict())
-        if self.config_file.exists():
-            if self.config_file.read_text() != text and not update:
-                raise InputError(
-                    f"--out {self.root}: holds a sweep of another config; use a new --out, or --update "
-                    "to run the changed points there (existing records are kept)"
-                )
-        elif self.root.exists() and any(p.name != ".lock" for p in self.root.iterdir()):
-            raise InputError(f"--out {self.root}: exists and is not a bemsweep sweep folder")
+        with os_faults(f"--out {self.root}: cannot read the folder"):
+            if self.config_file.exists():
+                if self.config_file.read_text() != text and not update:
+                    raise InputError(
+                        f"--out {self.root}: holds a sweep of another config; use a new --out, or --update "
+                        "to run the changed points there (existing records are kept)"
+                    )
+            elif self.root.exists() and any(p.name != ".lock" for p in self.root.iterdir()):
+                raise InputError(f"--out {self.root}: exists and is not a bemsweep sweep folder")
         return text
 
     def claim(self, config, update=False):
         """Make DIR for ``config`` after :meth:`check`; the config file is (re)written."""
         text = self.check(config, update)
-        self.runs.mkdir(parents=True, exist_ok=True)
-        _atomic_text(self.config_file, text)
+        with os_faults(f"--out {self.root}: cannot write in the folder"):
+            self.runs.mkdir(parents=True, exist_ok=True)
+            for tmp in self.runs.glob(f".*{TEMP_SUFFIX}"):  # left by a killed run; only a run writes here
+                tmp.unlink()
+        atomic_write(self.config_file, lambda tmp: Path(tmp).write_text(text))
 
     @contextmanager
     def lock(self):
         """Hold DIR for one run: a second ``bemsweep run`` on it is refused, not doubled."""
-        self.root.mkdir(parents=True, exist_ok=True)
-        with open(self.root / ".lock", "w") as f:
+        with os_faults(f"--out {self.root}: cannot make the folder"):
+            self.root.mkdir(parents=True, exist_ok=True)
+        with os_faults(f"--out {self.root}: cannot write in the folder"):
+            f = open(self.root / ".lock", "w")
+        with f:
             try:
                 fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -67,12 +75,12 @@ class SweepStore:
         return self.runs / f"{pid}.nc"
 
     def status(self, pid):
-        """'completed', 'failed' or None (no record)."""
+        """'completed', 'failed', 'error' or None (no record, or an unreadable one)."""
         p = self.path(pid)
         if not p.exists():
             return None
         try:
-            with xr.open_dataset(p, engine="netcdf4") as ds:  # attributes only, no data
+            with interrupt_deferred(), xr.open_dataset(p, engine="netcdf4") as ds:  # attributes only, no data
                 return ds.attrs.get("status", "failed")
         except (OSError, ValueError):
             return None  # unreadable: run it again
@@ -83,10 +91,3 @@ class SweepStore:
     def read(self, pid):
         return read_dataset(self.path(pid))
 
-
-def _atomic_text(path, text):
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
