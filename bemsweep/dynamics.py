@@ -271,27 +271,37 @@ def measure_contraction(model, state, rates):
     return contraction, closes_gap
 
 
+#: per measurement, the contraction ab2 sizes beta by falls at most to this fraction of the last
+CONTRACTION_MEMORY = 0.8
+
+
 class GrowingLagWatch:
     """Has the lagged shape error started to grow since the contraction was last measured?
-    The second difference of u along the run keeps its sign while the motion is smooth;
-    an error multiplied every step by a negative root (the overshooting modes that ab2's
-    extrapolation feeds back once the contraction has outgrown its beta) flips it every
-    step, and grows.  Costs no fluid solve; a false alarm costs one measurement."""
+    The second difference of u along the run keeps its sign while the motion is smooth
+    (it flips once at an inflection); an error multiplied every step by a negative root
+    (the overshooting modes that ab2's extrapolation feeds back once the contraction has
+    outgrown its beta) flips it every step, and grows.  Costs no fluid solve; a false
+    alarm costs one measurement."""
 
     def __init__(self):
-        self._last = []  # the last three displacements
-        self._second = None
+        self.reset()  # _u: the last three displacements; _second: the last three second differences
+
+    def reset(self):
+        self._u, self._second = [], []
 
     def growth(self, displacement):
-        """The factor by which a sign-flipping second difference grew this step (0: none)."""
-        self._last = [*self._last[-2:], displacement.ravel()]
-        if len(self._last) < 3:
+        """The factor per step by which a second difference that flipped sign twice running
+        grew over those two steps (0: no such growth)."""
+        self._u = [*self._u[-2:], displacement.ravel()]
+        if len(self._u) < 3:
             return 0.0
-        second = self._last[2] - 2.0 * self._last[1] + self._last[0]
-        previous, self._second = self._second, second
-        if previous is None or second @ previous >= 0.0 or second @ second <= previous @ previous:
+        self._second = [*self._second[-2:], self._u[2] - 2.0 * self._u[1] + self._u[0]]
+        if len(self._second) < 3:
             return 0.0
-        return float(np.sqrt((second @ second) / (previous @ previous)))
+        a, b, c = self._second
+        if a @ b >= 0.0 or b @ c >= 0.0 or c @ c <= a @ a:
+            return 0.0
+        return float(((c @ c) / (a @ a)) ** 0.25)
 
 
 #: iterations of the shape's fixed point where the lagged update would not contract
@@ -432,9 +442,11 @@ def simulate(scene, progress=None, save_shapes=0):
                 contraction, closes_gap = measure_contraction(model, state, rates)
                 last_measured = contraction
                 # ab2's extrapolation follows it; where the error grows, the secant has missed
-                # the mode that grows: the contraction its growth implies (at most 1) instead
+                # the mode that grows: the contraction its growth implies (at most 1) instead,
+                # which the next secants may only lower by CONTRACTION_MEMORY at a time
                 implied = min(step.contraction_of_root(growth, model.shape_contraction), 1.0) if growth else 0.0
-                model.shape_contraction = max(contraction, implied)
+                model.shape_contraction = max(contraction, implied, CONTRACTION_MEMORY * model.shape_contraction)
+                watch.reset()  # a new beta changes the updates: differences across it compare nothing
             elif lagged:
                 contraction, closes_gap = np.nan, False
         except StepFailure as exc:

@@ -268,13 +268,13 @@ def test_a_fixed_point_that_does_not_converge_names_the_contracting_ca():
 
 
 def test_ab2_adapts_its_extrapolation_where_full_extrapolation_turns_unstable():
-    """Sphere, Ca = 0.2: the lagged update's overshooting mode sits just past the 1/3 at
-    which AB2's full extrapolation e+ = 2 J e - J e- turns unstable (it grew into a 15%
-    volume blow-up once, then was refused).  ab2 now sizes its extrapolation by the
-    measured contraction, and where the error grows regardless (the secant, 0.09-0.20
-    here, misses that mode) by the contraction the growth implies: it runs through with
-    D = (5/4) Ca and theta = 45 degrees at the end, never worse than the plain lag (Euler's
-    Omega dt = 1.43 degrees) on the way."""
+    """Sphere, Ca = 0.2: the lagged update's overshooting mode (contraction ~0.37) sits
+    past the 1/3 at which AB2's full extrapolation e+ = 2 J e - J e- turns unstable (it grew
+    into a 15% volume blow-up once, then was refused).  ab2 sizes its extrapolation by the
+    measured contraction, and where the error grows regardless (the secant, 0.09-0.35 here,
+    misses that mode) by the contraction the growth implies: it runs through with
+    D = (5/4) Ca, its shape lagging by at most the (1 - beta) Omega dt that a stable beta
+    (<= 0.62) leaves, where Euler's lagged update lags by Omega dt = 1.43 degrees."""
     def scene(scheme):
         return scene_from_dict({"flow": {"capillary_number": 0.2}, "mesh": {"level": 1},
                                 "time": {"t_end": 5.0, "dt": 0.05, "scheme": scheme, "volume_tolerance": 0.9}})
@@ -282,11 +282,11 @@ def test_ab2_adapts_its_extrapolation_where_full_extrapolation_turns_unstable():
     assert ab2.attrs["status"] == euler.attrs["status"] == "completed"
     for tr in (ab2, euler):
         D = tr.taylor_deformation.values[-1]
-        assert abs(D / (1.25 * 0.2) - 1) < 0.01  # measured -0.4% (ab2), -0.6% (euler)
+        assert abs(D / (1.25 * 0.2) - 1) < 0.01  # measured -0.5% (ab2), -0.6% (euler)
         assert abs(tr.volume.values[-1] / tr.volume.values[0] - 1) < 2 * D**2  # second order (nu = 0.3)
     settled = ab2.time.values > 1.0
-    assert abs(ab2.inclination.values[-1] - 45.0) < 0.01  # measured 0.003
-    assert np.abs(ab2.inclination.values[settled] - 45.0).max() < 1.6  # measured 1.52 while it backs off
+    lag = 45.0 - ab2.inclination.values[settled]
+    assert np.all(lag > -0.1) and lag.max() < 0.7  # measured -0.04 ... 0.61
     assert 45.0 - euler.inclination.values[-1] == pytest.approx(np.degrees(0.5 * 0.05), rel=0.1)  # 1.52 (Omega dt 1.43)
 
 

@@ -124,9 +124,9 @@ def run(tables):
 def test_default_numerics_run_the_thin_prolate_that_ab2_used_to_stop():
     """The issue's case at level 1: prolate r = 0.4, Ca = 0.1, h = 3, gammadot dt = 0.04.
     The lagged update contracts by up to 0.78 here (measured), where full extrapolation
-    stopped at 1/3; with default numerics it tumbles with period 9.748 (a regression value,
-    this code at level 1), rk2's at the same step to 0.02% (9.7467) at 70% of its time;
-    ab2 at dt 0.02 / 0.01 gives 9.734 / 9.725: first order where beta has fallen."""
+    stopped at 1/3; with default numerics it tumbles.  Its period converges at first order
+    where beta has fallen (9.7358 / 9.7253 / 9.7201 at dt 0.04 / 0.02 / 0.01: limit 9.715),
+    0.22% off at dt 0.04, where rk2 (9.7467) is 0.33% off at 1.4x the time."""
     tables = {"particle": {"shape": "prolate", "aspect_ratio": 0.4}, "flow": {"capillary_number": 0.1},
               "wall": {"height": 3.0}, "mesh": {"level": 1}, "time": {"t_end": 40.0, "dt": 0.04}}
     tr = run(tables)
@@ -136,7 +136,7 @@ def test_default_numerics_run_the_thin_prolate_that_ab2_used_to_stop():
     assert np.all(tr.shape_iterations.values == 0)
     c = classify_regime(tr)
     assert c.regime == "tumbling"
-    assert c.period == pytest.approx(9.7467, rel=5e-4)
+    assert 0.0015 < c.period / 9.715 - 1 < 0.003
 
 
 def test_past_the_contraction_limit_the_step_iterates_the_shape_to_its_fixed_point():
@@ -161,23 +161,25 @@ def test_past_the_contraction_limit_the_step_iterates_the_shape_to_its_fixed_poi
 
 
 def test_the_watch_alarms_on_a_growing_overshoot_only():
-    """Smooth motion (any polynomial or slow oscillation) keeps the second difference's
-    sign; an error of ratio -1.2 per step on top of it flips it and grows: alarm within a
+    """Smooth motion keeps the second difference's sign (an inflection flips it once); an
+    error of ratio -1.2 per step on top of it flips it every step and grows: alarm within a
     few steps of the error passing the smooth part, then every step; a decaying one (-0.8)
-    stays quiet."""
+    stays quiet, and so does an inflection (sin 2t at t = pi/2)."""
     t = np.arange(60) * 0.05
     smooth = np.stack([np.sin(0.5 * t), 0.3 * t**2, np.cos(0.2 * t)], axis=1)
 
-    def alarms(ratio):
+    def alarms(ratio, motion=smooth):
         watch = GrowingLagWatch()
         error = 1e-6 * ratio ** np.arange(60)
-        return [k for k in range(60) if watch.growth(smooth[k] + error[k] * np.array([1.0, -1.0, 0.5]))]
+        return [k for k in range(60) if watch.growth(motion[k] + error[k] * np.array([1.0, -1.0, 0.5]))]
 
+    inflecting = np.stack([np.sin(2.0 * t), 0.0 * t, 0.0 * t], axis=1)  # one flip, growing: a one-flip rule alarms
+    assert alarms(0.0, inflecting) == []
     assert alarms(0.0) == []
     assert alarms(-0.8) == []
     found = alarms(-1.2)
     # the error's second difference (3.4 |e| along the 1.5-long direction) passes the smooth one (1.5e-3) at step 31
-    assert 28 <= found[0] <= 36, found  # measured: 33, then every other step, then every step
+    assert 28 <= found[0] <= 36, found  # measured: 33, then every step
     assert found[-10:] == list(range(50, 60))
 
 
@@ -194,4 +196,4 @@ def test_a_contraction_that_outgrows_its_measurement_is_caught():
     dv = tr.volume.values / tr.volume.values[0] - 1
     assert -0.15 < dv.min() < -0.13 and dv.max() < 0.01
     measured = np.isfinite(tr.contraction.values).sum()
-    assert 17 < measured < 161  # more than every 10th step (16), fewer than every step: 79 measured
+    assert 17 < measured < 80  # more than every 10th step (16), far fewer than every step: 31 measured
