@@ -272,7 +272,7 @@ def measure_contraction(model, state, rates):
 
 
 #: per measurement, the contraction ab2 sizes beta by falls at most to this fraction of the last
-CONTRACTION_MEMORY = 0.8
+CONTRACTION_MEMORY = 0.95
 
 
 class GrowingLagWatch:
@@ -443,7 +443,7 @@ def simulate(scene, progress=None, save_shapes=0):
                 last_measured = contraction
                 # ab2's extrapolation follows it; where the error grows, the secant has missed
                 # the mode that grows: the contraction its growth implies (at most 1) instead,
-                # which the next secants may only lower by CONTRACTION_MEMORY at a time
+                # which the next secants may only lower by a factor CONTRACTION_MEMORY at a time
                 implied = min(step.contraction_of_root(growth, model.shape_contraction), 1.0) if growth else 0.0
                 model.shape_contraction = max(contraction, implied, CONTRACTION_MEMORY * model.shape_contraction)
                 watch.reset()  # a new beta changes the updates: differences across it compare nothing
