@@ -101,8 +101,8 @@ class ParticleModel:
         self.ca = scene.flow.capillary_number if scene.is_elastic else 0.0
         self.deformation_velocity = bool(self.ca) and scene.effects.deformation_velocity
         self.scheme = SCHEMES[scene.time_scheme]
-        # the last measured contraction of the lagged shape update (the run sets it; ab2
-        # sizes its traction extrapolation by it)
+        # the contraction of the lagged shape update that ab2 sizes its traction
+        # extrapolation by (LaggedShapeUpdate sets it as the run goes)
         self.shape_contraction = 0.0
         # an earlier step's fluid LU preconditions the next solves (one per system kind)
         self.fluid_lu = LaggedLU()
@@ -304,6 +304,45 @@ class GrowingLagWatch:
         return float(((c @ c) / (a @ a)) ** 0.25)
 
 
+class LaggedShapeUpdate:
+    """The watch over the paper's lagged shape update along a run: when to measure its
+    contraction (at the start, every time.contraction_every steps, when its error starts to
+    grow, every step near the wall), the contraction ab2 sizes its extrapolation by, and
+    whether the next step should take the shape's fixed point instead."""
+
+    def __init__(self, model):
+        self.model = model
+        self.limit = contraction_limit(model.scene)
+        self.watch = GrowingLagWatch()
+        self.last = 0.0  # the last measured contraction
+        self.closes_gap = False
+
+    def observe(self, k, n_steps, state, rates, gap):
+        """The contraction measured at step ``k`` (NaN: not measured)."""
+        ts = self.model.scene.time
+        periodic = k % ts.contraction_every == 0 if ts.contraction_every else k == 0
+        growth = self.watch.growth(state.displacement)  # (every step: it keeps a history)
+        self.closes_gap = False
+        if k == n_steps or not (periodic or growth or gap < ts.contraction_gap):
+            return np.nan
+        contraction, self.closes_gap = measure_contraction(self.model, state, rates)
+        self.last = contraction
+        # where the error grows, the secant has missed the mode that grows: ab2 takes the
+        # contraction its growth implies (at most 1), which later secants lower slowly
+        model = self.model
+        implied = min(model.scheme.contraction_of_root(growth, model.shape_contraction), 1.0) if growth else 0.0
+        model.shape_contraction = max(contraction, implied, CONTRACTION_MEMORY * model.shape_contraction)
+        self.watch.reset()  # a new beta changes the updates: differences across it compare nothing
+        return contraction
+
+    @property
+    def wants_fixed_point(self):
+        """Past the limit, the lagged update would lag too far or not contract at all; where
+        its updates sum to a surface through the wall, the fixed point decides whether a
+        shape above the wall exists."""
+        return self.last >= self.limit or self.closes_gap
+
+
 #: iterations of the shape's fixed point where the lagged update would not contract
 #: (time.fixed_point_iterations, when set, instead)
 FALLBACK_ITERATIONS = 30
@@ -400,13 +439,10 @@ def simulate(scene, progress=None, save_shapes=0):
     contraction = np.nan
     imbalance = 0.0
     shape_iterations = 0
-    closes_gap, last_measured = False, 0.0
     rates = None
     split = bool(model.ca) and not model.deformation_velocity
     iterated = split and bool(ts.fixed_point_iterations)  # the user asks for the fixed point every step
-    lagged = split and not iterated
-    limit = contraction_limit(scene)
-    watch = GrowingLagWatch()
+    lagged = LaggedShapeUpdate(model) if split and not iterated else None
     for k in range(n_steps + 1):
         try:
             if rates is None:
@@ -433,22 +469,8 @@ def simulate(scene, progress=None, save_shapes=0):
             unresolved = model.wall and model.unresolved_gap(mesh)
             if unresolved:
                 raise StepFailure(f"the particle closed on the wall: {unresolved}")
-            # the lagged update measures how fast it contracts: at the start, every
-            # time.contraction_every steps, when its error starts to grow, and every step
-            # near the wall
-            periodic = k % ts.contraction_every == 0 if ts.contraction_every else k == 0
-            growth = watch.growth(state.displacement) if lagged else 0.0  # (every step: it keeps a history)
-            if lagged and k < n_steps and (periodic or growth or gap < ts.contraction_gap):
-                contraction, closes_gap = measure_contraction(model, state, rates)
-                last_measured = contraction
-                # ab2's extrapolation follows it; where the error grows, the secant has missed
-                # the mode that grows: the contraction its growth implies (at most 1) instead,
-                # which the next secants may only lower by a factor CONTRACTION_MEMORY at a time
-                implied = min(step.contraction_of_root(growth, model.shape_contraction), 1.0) if growth else 0.0
-                model.shape_contraction = max(contraction, implied, CONTRACTION_MEMORY * model.shape_contraction)
-                watch.reset()  # a new beta changes the updates: differences across it compare nothing
-            elif lagged:
-                contraction, closes_gap = np.nan, False
+            if lagged:
+                contraction = lagged.observe(k, n_steps, state, rates, gap)
         except StepFailure as exc:
             status, reason = "failed", f"t = {state.time:.4g}: {exc}{_strain_note(model, rec)}"
             break
@@ -477,10 +499,8 @@ def simulate(scene, progress=None, save_shapes=0):
             if not np.all(np.isfinite(new_state.displacement)):
                 raise StepFailure("non-finite displacement")
             previous = rates
-            if iterated or (lagged and (last_measured >= limit or closes_gap)):
-                # the step's shape is its own traction's: the fixed point, where the lagged
-                # update would lag too far, not contract at all, or sum to a surface
-                # through the wall (then the fixed point decides whether one exists)
+            if iterated or (lagged and lagged.wants_fixed_point):
+                # the step's shape is its own traction's
                 new_state, rates, plain, shape_iterations = iterate_shape(
                     model, new_state, ts.fixed_point_tolerance, ts.fixed_point_iterations or FALLBACK_ITERATIONS)
                 if iterated:

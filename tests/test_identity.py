@@ -64,7 +64,8 @@ FINGERPRINT_CASES = {
               "mesh": {"level": 1}, "time": {"t_end": 1.0, "dt": 0.1}},
     "split": {"particle": {"shape": "prolate", "aspect_ratio": 0.5, "orientation": 20.0},
               "flow": {"capillary_number": 0.15}, "wall": {"height": 2.0}, "mesh": {"level": 1},
-              "time": {"t_end": 1.0, "dt": 0.1, "contraction_every": 1, "contraction_limit": 0.55}},
+              "time": {"t_end": 1.0, "dt": 0.1, "contraction_every": 1, "contraction_limit": 0.55,
+                       "fixed_point_tolerance": 1e-12}},  # (a looser one makes the end state hang on roundoff)
     "full_coupling": {"particle": {"shape": "prolate", "aspect_ratio": 0.5, "orientation": 20.0},
                       "flow": {"capillary_number": 0.15}, "effects": {"deformation_velocity": True},
                       "wall": {"height": 2.0}, "mesh": {"level": 1}, "time": {"t_end": 1.0, "dt": 0.1}},
@@ -73,7 +74,7 @@ FINGERPRINT_CASES = {
 FINGERPRINTS = {
     "rigid": ({"model_revision": 4}, [1.93524716964, 2.00009367001, 8.3641346182, 0.333333333333, 4.17953261859]),
     "split": ({"model_revision": 4, "split_revision": 1},
-              [1.93178290928, 2.00363852488, 17.8879169721, 0.445454469605, 4.18542896175]),
+              [1.93187744128, 2.00367358777, 17.8553319736, 0.446990614386, 4.18641210154]),
     "full_coupling": ({"model_revision": 4, "full_coupling_revision": 2},
                       [1.9675369816, 2.00783320078, 15.5472287623, 0.438048665959, 4.18544076244]),
 }

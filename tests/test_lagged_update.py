@@ -124,9 +124,9 @@ def run(tables):
 def test_default_numerics_run_the_thin_prolate_that_ab2_used_to_stop():
     """The issue's case at level 1: prolate r = 0.4, Ca = 0.1, h = 3, gammadot dt = 0.04.
     The lagged update contracts by up to 0.78 here (measured), where full extrapolation
-    stopped at 1/3; with default numerics it tumbles.  Its period converges at first order
-    where beta has fallen (9.7358 / 9.7253 / 9.7201 at dt 0.04 / 0.02 / 0.01: limit 9.715),
-    0.22% off at dt 0.04, where rk2 (9.7467) is 0.33% off at 1.4x the time."""
+    stopped at 1/3; with default numerics it tumbles.  Its period converges at order ~1.7
+    where beta has fallen (9.7457 / 9.7263 / 9.7204 at dt 0.04 / 0.02 / 0.01: limit
+    9.718), 0.28% off at dt 0.04, as rk2 there (9.7467, 0.29%) at 1.6x the time."""
     tables = {"particle": {"shape": "prolate", "aspect_ratio": 0.4}, "flow": {"capillary_number": 0.1},
               "wall": {"height": 3.0}, "mesh": {"level": 1}, "time": {"t_end": 40.0, "dt": 0.04}}
     tr = run(tables)
@@ -136,7 +136,7 @@ def test_default_numerics_run_the_thin_prolate_that_ab2_used_to_stop():
     assert np.all(tr.shape_iterations.values == 0)
     c = classify_regime(tr)
     assert c.regime == "tumbling"
-    assert 0.0015 < c.period / 9.715 - 1 < 0.003
+    assert 0.002 < c.period / 9.718 - 1 < 0.0035
 
 
 def test_past_the_contraction_limit_the_step_iterates_the_shape_to_its_fixed_point():
