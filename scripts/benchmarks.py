@@ -287,7 +287,7 @@ def lagged_update_table(cas=(0.05, 0.15), dts=(0.08, 0.04, 0.02)):
     from bemsweep.scene import scene_from_dict
     from bemsweep.timesteppers import AdamsBashforth2
 
-    adaptive = AdamsBashforth2.extrapolation
+    adaptive = AdamsBashforth2.__dict__["extrapolation"]  # the staticmethod itself
 
     def run(ca, dt, scheme):
         AdamsBashforth2.extrapolation = staticmethod(lambda c: 0.0) if scheme == "ab2, beta 0" else adaptive
