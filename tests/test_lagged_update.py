@@ -197,3 +197,16 @@ def test_a_contraction_that_outgrows_its_measurement_is_caught():
     assert -0.15 < dv.min() < -0.13 and dv.max() < 0.01
     measured = np.isfinite(tr.contraction.values).sum()
     assert 17 < measured < 80  # more than every 10th step (16), far fewer than every step: 31 measured
+
+
+@pytest.mark.parametrize("scheme", ["euler", "ab2"])
+def test_the_contraction_of_a_growing_root_inverts_the_recursion(scheme):
+    """For J = -c the lagged error's negative root -mu, fed back through
+    contraction_of_root, gives c again (exact identity), at every beta ab2 may run at."""
+    stepper = SCHEMES[scheme]
+    for run_at in (0.0, 0.3, 0.5, 0.8):
+        beta = stepper.extrapolation(run_at) if scheme == "ab2" else 0.0
+        for c in (0.2, 0.4, 0.7, 0.95):
+            roots = np.roots([1.0, (1 + beta) * c, -beta * c])  # mu^2 - (1 + beta) J mu + beta J, J = -c
+            mu = -roots.real.min()  # the negative root's size
+            assert stepper.contraction_of_root(mu, run_at) == pytest.approx(c, rel=1e-12)
