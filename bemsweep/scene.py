@@ -248,7 +248,7 @@ class Scene:
             d["mesh"].pop("gap_ratio")
         if not self.is_elastic or self.full_coupling:  # the split's shape update only
             for k in SHAPE_UPDATE_KEYS:
-                d["time"].pop(k)
+                d["time"].pop(k, None)  # (None: already out as a key added later)
         if not self.is_elastic:
             p.pop("poisson_ratio")
             d["mesh"].pop("elastic_order")
