@@ -12,8 +12,7 @@ from bemsweep.geometry import icosphere, inclination_rotation, spheroid
 from bemsweep.geometry.metrics import taylor_deformation
 from bemsweep.operators import Discretisation
 
-rng = np.random.default_rng(3)
-_R = rng.normal(size=(3, 3))
+_R = np.random.default_rng(3).normal(size=(3, 3))
 LOADS = {
     "uniaxial": np.diag([1.0, 0.0, 0.0]),
     "shear": np.array([[0, 0, 1.0], [0, 0, 0], [1.0, 0, 0]]),

@@ -15,10 +15,13 @@ from bemsweep.kernels import (
 )
 from bemsweep.operators import Discretisation
 
-rng = np.random.default_rng(7)
+@pytest.fixture
+def rng():
+    """Each test its own seeded points: none depends on which tests ran before it."""
+    return np.random.default_rng(7)
 
 
-def above_wall(n):
+def above_wall(rng, n):
     p = rng.uniform(-2, 2, (n, 3))
     p[:, 2] = rng.uniform(0.2, 3.0, n)
     return p
@@ -58,19 +61,19 @@ def gradient(fun, x, y, h=1e-5):
     return np.stack(cols, axis=-1)
 
 
-def test_blake_vanishes_on_the_wall():
-    for y in above_wall(20):
+def test_blake_vanishes_on_the_wall(rng):
+    for y in above_wall(rng, 20):
         x = np.append(rng.uniform(-3, 3, 2), 0.0)
         assert np.abs(blake(x, y)).max() < 1e-13 * np.abs(blake(x + [0, 0, 1], y)).max()
 
 
-def test_blake_reciprocity():
-    for x, y in zip(above_wall(20), above_wall(20)):
+def test_blake_reciprocity(rng):
+    for x, y in zip(above_wall(rng, 20), above_wall(rng, 20)):
         np.testing.assert_allclose(blake(x, y), blake(y, x).T, rtol=1e-12, atol=1e-13)
 
 
-def test_blake_is_divergence_free_and_solves_stokes():
-    for x, y in zip(above_wall(10), above_wall(10)):
+def test_blake_is_divergence_free_and_solves_stokes(rng):
+    for x, y in zip(above_wall(rng, 10), above_wall(rng, 10)):
         grad = gradient(blake, x, y)  # grad[i, j, k] = d_k G_ij
         div = np.einsum("iji->j", grad)
         assert np.abs(div).max() < 1e-6 * np.abs(grad).max()
@@ -80,8 +83,8 @@ def test_blake_is_divergence_free_and_solves_stokes():
         np.testing.assert_allclose(lap, dP.T, atol=1e-4 * np.abs(dP).max())
 
 
-def test_blake_stress_is_the_newtonian_stress_of_its_velocity_and_pressure():
-    for x, y in zip(above_wall(10), above_wall(10)):
+def test_blake_stress_is_the_newtonian_stress_of_its_velocity_and_pressure(rng):
+    for x, y in zip(above_wall(rng, 10), above_wall(rng, 10)):
         grad = gradient(blake, x, y)
         T = -np.einsum("ik,j->ijk", np.eye(3), blake_pressure(x, y)) + grad + np.einsum("kji->ijk", grad)
         np.testing.assert_allclose(blake_stress(x, y), T, atol=1e-7 * np.abs(T).max())
@@ -118,9 +121,9 @@ def test_stress_identity_inside_on_and_outside(wall):
     assert err < 2e-3 * 4 * np.pi  # principal value on the surface, O(h^2) from the mesh
 
 
-def test_stokeslet_sum_matches_pairwise_kernels():
-    src = above_wall(30)
-    tgt = above_wall(7)
+def test_stokeslet_sum_matches_pairwise_kernels(rng):
+    src = above_wall(rng, 30)
+    tgt = above_wall(rng, 7)
     f = rng.normal(size=(30, 3))
     for wall in (False, True):
         ref = np.array([sum((blake(x, y) if wall else _free(x, y)) @ fj for y, fj in zip(src, f)) for x in tgt])
