@@ -6,8 +6,8 @@ are global attributes.  Writes are atomic (:func:`atomic_write`).
 """
 
 import datetime as _dt
-import json
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -42,25 +42,49 @@ VARIABLES = {
 }
 
 
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def _toml_string(text):
+    """A TOML basic string: quotes, backslashes and control characters escaped."""
+    out = []
+    for ch in text:
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
+def _toml_key(k):
+    return k if _BARE_KEY.fullmatch(k) else _toml_string(k)
+
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return _toml_string(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):  # an inline table
+        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
+    return repr(float(v)) if isinstance(v, float) else str(v)
+
+
 def toml_dumps(data):
-    """Minimal TOML writer for the scene's nested tables of scalars and lists."""
-
-    def value(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return json.dumps(v)
-        if isinstance(v, (list, tuple)):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        return repr(float(v)) if isinstance(v, float) else str(v)
-
-    def key(k):
-        return k if k.replace("_", "").replace("-", "").isalnum() else json.dumps(k)
-
-    lines = []
+    """TOML of a dict: its non-table values first, then one [table] per dict value, tables
+    within those inline (the scene and sweep configs are tables of scalars and lists)."""
+    lines = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    if lines:
+        lines.append("")
     for table, entries in data.items():
-        lines.append(f"[{table}]")
-        lines += [f"{key(k)} = {value(v)}" for k, v in entries.items()]
+        if not isinstance(entries, dict):
+            continue
+        lines.append(f"[{_toml_key(table)}]")
+        lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in entries.items()]
         lines.append("")
     return "\n".join(lines)
 
