@@ -1,6 +1,7 @@
 """Command-line interface: parse, call the library, report.  No numerics here."""
 
 import sys
+from pathlib import Path
 
 import click
 import numpy as np
@@ -53,7 +54,6 @@ def mobility(shape, aspect_ratio, inclination, height, level, elements):
 @click.option("--quiet", "-q", is_flag=True, help="no progress bar")
 def simulate(scene_file, out, save_shapes, quiet):
     """Simulate one trajectory of the scene in SCENE_FILE and write it as NetCDF."""
-    from pathlib import Path
 
     from tqdm import tqdm
 
@@ -100,7 +100,6 @@ def _classification_attrs(c):
 def classify(paths, method, transient, steady_tolerance, no_store):
     """Classify saved trajectories (files), or re-classify a sweep folder and rewrite its
     phase.nc without simulating anything."""
-    from pathlib import Path
 
     from bemsweep.classify import classify_regime
     from bemsweep.trajectory import read_dataset, write_dataset
@@ -109,8 +108,11 @@ def classify(paths, method, transient, steady_tolerance, no_store):
     rows = []
     for path in map(Path, paths):
         if path.is_dir():
-            ds = _write_phase(path, method=method, **options) if not no_store else None
-            click.echo(f"{path / 'phase.nc'}: re-classified" if ds is not None else f"{path}: (no-store)")
+            if no_store:
+                _echo_phase(_phase(path, method=method, **options))
+            else:
+                _write_phase(path, method=method, **options)
+                click.echo(f"{path / 'phase.nc'}: re-classified")
             continue
         ds = read_dataset(path)
         c = classify_regime(ds, method, **options)
@@ -127,16 +129,35 @@ def classify(paths, method, transient, steady_tolerance, no_store):
                    f"{c.confidence:5.2f}  {c.reason}")
 
 
-def _write_phase(folder, **classifier_options):
+def _phase(folder, **classifier_options):
+    """The phase dataset of a sweep folder, classified now (nothing written)."""
     from bemsweep.sweep import SweepStore, build_phase, load_sweep
-    from bemsweep.trajectory import write_dataset
 
     store = SweepStore(folder)
     if not store.config_file.exists():
         raise InputError(f"{folder}: not a sweep folder (no sweep.toml)")
-    ds = build_phase(load_sweep(store.config_file), store, **classifier_options)
-    write_dataset(ds, store.root / "phase.nc")
+    return build_phase(load_sweep(store.config_file), store, **classifier_options)
+
+
+def _write_phase(folder, **classifier_options):
+    from bemsweep.trajectory import write_dataset
+
+    ds = _phase(folder, **classifier_options)
+    write_dataset(ds, Path(folder) / "phase.nc")
     return ds
+
+
+def _echo_phase(ds):
+    """One line per grid point: its axis values, regime, period and reason."""
+    from bemsweep.classify import REGIMES
+
+    dims = list(ds["regime"].dims)
+    click.echo("  ".join(f"{d:>16}" for d in dims) + f"  {'regime':<13} {'period':>8}  reason")
+    for idx in np.ndindex(ds["regime"].shape):
+        point = ds.isel(dict(zip(dims, idx)))
+        coords = "  ".join(f"{point[d].item()!s:>16}" for d in dims)
+        click.echo(f"{coords}  {REGIMES[int(point['regime'])]:<13} {float(point['period']):8.4g}  "
+                   f"{point['reason'].item()}")
 
 
 @cli.command()
@@ -207,7 +228,6 @@ def plot(phase_file, output):
 @click.option("--quick", is_flag=True, help="a small grid (about a minute)")
 def accuracy(out, quick):
     """Reference problems over a grid of settings: error against the answer and wall time."""
-    from pathlib import Path
 
     from tqdm import tqdm
 

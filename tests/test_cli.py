@@ -1,0 +1,70 @@
+"""CLI paths not exercised elsewhere: mobility, run --dry-run, classify --no-store on a folder."""
+
+import math
+
+import pytest
+
+from bemsweep.cli import main
+
+TINY = """
+[particle]
+shape = "prolate"
+[mesh]
+level = 1
+[time]
+t_end = 1.0
+dt = 0.1
+[sweep]
+"particle.aspect_ratio" = [0.5, 0.8]
+"""
+
+
+def run_cli(capsys, *args):
+    with pytest.raises(SystemExit) as exc:
+        main([*map(str, args)])
+    out = capsys.readouterr()
+    return exc.value.code, out.out, out.err
+
+
+def run_ok(capsys, *args):
+    try:
+        main([*map(str, args)])
+    except SystemExit as exc:
+        assert exc.code in (0, None), capsys.readouterr().err
+    return capsys.readouterr().out
+
+
+def test_mobility_of_a_free_sphere_in_shear(capsys):
+    """Omega = gammadot / 2 about y, no translation, stresslet (20/3) pi mu a^3 E_xz =
+    (10/3) pi: 6.6e-4 low at 320 curved elements (measured)."""
+    out = run_ok(capsys, "mobility", "--level", "2")
+    lines = {line.split()[0]: line for line in out.splitlines()}
+    omega = [float(x) for x in lines["angular_velocity"].split("[")[1].split("]")[0].split(",")]
+    velocity = [float(x) for x in lines["velocity"].split("[")[1].split("]")[0].split(",")]
+    assert omega == pytest.approx([0.0, 0.5, 0.0], abs=2e-6) and velocity == pytest.approx([0, 0, 0], abs=2e-6)
+    stresslet = float(lines["stresslet_xz"].split()[1])
+    assert 5e-4 < 1 - stresslet / (10 * math.pi / 3) < 8e-4
+
+
+def test_dry_run_estimates_and_writes_nothing(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(TINY)
+    out = tmp_path / "out"
+    text = run_ok(capsys, "run", cfg, "--out", out, "--dry-run", "-j", "2")
+    assert "grid points: 2, distinct: 2 to run" in text and "estimated:" in text and "min on 2 jobs" in text
+    assert not out.exists()
+
+
+def test_classify_no_store_prints_each_point_and_writes_nothing(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(TINY)
+    out = tmp_path / "out"
+    run_ok(capsys, "run", cfg, "--out", out, "-j", "1", "-q")
+    before = {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in out.rglob("*") if p.is_file()}
+    text = run_ok(capsys, "classify", out, "--no-store")
+    rows = text.strip().splitlines()
+    assert rows[0].split()[:3] == ["aspect_ratio", "regime", "period"]
+    assert [r.split()[0] for r in rows[1:]] == ["0.5", "0.8"]  # one row per grid point
+    assert all(r.split()[1] in ("tumbling", "trembling", "tank_treading", "unclassified") for r in rows[1:])
+    after = {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in out.rglob("*") if p.is_file()}
+    assert after == before
