@@ -35,18 +35,24 @@ def sphere_levels():
 def test_sphere_drag_and_torque_at_1280_elements(sphere_levels):
     drag, torque = drag_and_torque_errors(sphere_levels[3])
     assert sphere_levels[3].mesh.n_elements == 1280
-    assert drag < 3e-3 and torque < 3e-3
+    assert 5e-7 < drag < 5e-6 and 2e-5 < torque < 1.5e-4  # measured 1.5e-6, 5.5e-5
 
 
-@pytest.mark.parametrize("elements", ["flat_constant", "curved_linear"])
-def test_sphere_drag_converges_at_least_second_order(elements, sphere_levels):
+#: elements -> expected order of (drag, torque) +- eps; measured: curved_linear drag 3.99, 4.03
+#: (superconvergent on the sphere), torque 3.19, 3.12; flat_constant 1.92-1.97, 1.88-1.97
+EXPECTED_ORDERS = {"curved_linear": ((4.0, 3.15), 0.25), "flat_constant": ((2.0, 2.0), 0.15)}
+
+
+@pytest.mark.parametrize("elements", sorted(EXPECTED_ORDERS))
+def test_sphere_drag_and_torque_converge_at_the_elements_order(elements, sphere_levels):
     solvers = sphere_levels if elements == "curved_linear" else {L: sphere_solver(L, elements=elements) for L in (1, 2, 3)}
     errs = np.array([drag_and_torque_errors(solvers[L]) for L in (1, 2, 3)])  # (level, [drag, torque])
     # element size halves per level: order = log2(e_L / e_L+1)
     orders = np.log2(errs[:-1] / errs[1:])
-    assert orders.min() >= 1.8, orders
-    if elements == "flat_constant":  # the classical scheme is O(h^2) and 1-4% off at 320 elements
-        assert 0.01 < errs[1].max() < 0.04
+    expected, eps = EXPECTED_ORDERS[elements]
+    assert np.all(np.abs(orders - np.array(expected)) < eps), orders
+    if elements == "flat_constant":  # the classical scheme is 1.3% / 3.9% off at 320 elements (measured)
+        assert 0.011 < errs[1][0] < 0.015 and 0.034 < errs[1][1] < 0.044
 
 
 def test_free_sphere_in_unbounded_shear(sphere_levels):
@@ -54,16 +60,18 @@ def test_free_sphere_in_unbounded_shear(sphere_levels):
     # off the origin, so that U = u_inf(x_c) is not zero by symmetry alone
     moved = RigidBodySolver(s.mesh.transformed(translation=[0.3, -0.2, 0.7]))
     m = moved.mobility(shear_rate=1.0)
-    np.testing.assert_allclose(m.angular_velocity, [0.0, 0.5, 0.0], atol=1e-6)
-    np.testing.assert_allclose(m.velocity, [0.7, 0.0, 0.0], atol=1e-6)
-    np.testing.assert_allclose(m.force, 0.0, atol=1e-10)
-    np.testing.assert_allclose(m.torque, 0.0, atol=1e-10)
+    # exact on any mesh (the sphere's mobility in shear; measured 9e-13, 3e-13, 4e-14, 4e-14)
+    np.testing.assert_allclose(m.angular_velocity, [0.0, 0.5, 0.0], atol=1e-10)
+    np.testing.assert_allclose(m.velocity, [0.7, 0.0, 0.0], atol=1e-10)
+    np.testing.assert_allclose(m.force, 0.0, atol=1e-12)
+    np.testing.assert_allclose(m.torque, 0.0, atol=1e-12)
     # traction 5 mu E.n, relative RMS error
     n = (moved.disc.targets - moved.center) / np.linalg.norm(moved.disc.targets - moved.center, axis=1, keepdims=True)
     exact = 5.0 * n @ E_SHEAR
     rms = np.sqrt(np.mean(np.sum((m.traction - exact) ** 2, axis=1)) / np.mean(np.sum(exact**2, axis=1)))
-    assert rms < 0.02
-    np.testing.assert_allclose(m.stresslet, 20.0 / 3.0 * np.pi * E_SHEAR, atol=2e-3 * 20 / 3 * np.pi * 0.5)
+    assert 1.5e-3 < rms < 5e-3  # measured 2.8e-3 (the traction at linear density)
+    stresslet_error = np.abs(m.stresslet - 20.0 / 3.0 * np.pi * E_SHEAR).max() / (20.0 / 3.0 * np.pi * 0.5)
+    assert 2.5e-5 < stresslet_error < 2.5e-4  # measured 7.7e-5
 
 
 def test_mobility_and_resistance_are_one_consistent_system(sphere_levels):
@@ -142,15 +150,15 @@ def test_rigid_prolate_spheroid_rotates_at_jefferys_rate(theta, phi):
     mesh = place(spheroid("prolate", r, 3), inclination_rotation(theta))
     m = RigidBodySolver(mesh).mobility(1.0)
     expected = -ref.jeffery_rate(r, phi)  # d(theta)/dt = -Omega_y
-    assert m.angular_velocity[1] == pytest.approx(expected, rel=5e-3)
-    np.testing.assert_allclose(m.angular_velocity[[0, 2]], 0.0, atol=1e-6)
+    assert m.angular_velocity[1] == pytest.approx(expected, rel=4e-5)  # measured 1.2e-5 (0 deg), 3.0e-6 (90)
+    np.testing.assert_allclose(m.angular_velocity[[0, 2]], 0.0, atol=1e-7)  # measured 1.9e-8
 
 
 def test_triaxial_ellipsoid_rotates_at_jefferys_rate():
     # principal axes a (flow), b (vorticity), c (gradient): Omega_y = c^2 / (a^2 + c^2)
     a, b, c = 1.6, 1.0, 0.7
     m = RigidBodySolver(place(ellipsoid_mesh((a, b, c), 3))).mobility(1.0)
-    assert m.angular_velocity[1] == pytest.approx(c**2 / (a**2 + c**2), rel=5e-3)
+    assert m.angular_velocity[1] == pytest.approx(c**2 / (a**2 + c**2), rel=3e-5)  # measured 8.7e-6
 
 
 @pytest.fixture(scope="module")
@@ -163,24 +171,24 @@ def test_free_sphere_above_the_wall_is_converged_at_320_elements(wall_sphere_mob
     v = {L: np.concatenate([m.velocity, m.angular_velocity]) for L, m in wall_sphere_mobility.items()}
     # Richardson extrapolation with the observed order of the two finest pairs
     p = np.log2(np.linalg.norm(v[2] - v[3]) / np.linalg.norm(v[3] - v[4]))
-    assert p > 2.0
+    assert 2.7 < p < 3.5  # measured 3.09
     limit = v[4] + (v[4] - v[3]) / (2**p - 1)
     U, Om = limit[:3], limit[3:]
-    assert abs(v[2][0] / U[0] - 1) < 1e-3
-    assert abs(v[2][4] / Om[1] - 1) < 1e-3
+    assert 3e-5 < abs(v[2][0] / U[0] - 1) < 3e-4  # measured 1.0e-4
+    assert 4e-5 < abs(v[2][4] / Om[1] - 1) < 4e-4  # measured 1.3e-4
     # it translates with the flow, slower than u_inf(h) = h, and rotates slower than 1/2
     assert 1.3 < U[0] < 1.5431 and 0.4 < Om[1] < 0.5
 
 
-@pytest.mark.parametrize("height", [3.7622, 1.5431])
-def test_brenner_sphere_approaching_the_wall(height):
+@pytest.mark.parametrize("height, tol", [(3.7622, 1.5e-4), (1.5431, 1.5e-3)])  # measured 3.9e-5, 5.3e-4
+def test_brenner_sphere_approaching_the_wall(height, tol):
     F = sphere_solver(2, height, wall=True).resistance(velocity=[0, 0, -1]).force
-    assert F[2] / (6 * np.pi) == pytest.approx(ref.brenner_perpendicular(height), rel=5e-3)
+    assert F[2] / (6 * np.pi) == pytest.approx(ref.brenner_perpendicular(height), rel=tol)
 
 
 def test_faxen_sphere_parallel_to_the_wall():
     F = sphere_solver(2, 10.0, wall=True).resistance(velocity=[1, 0, 0]).force
-    assert -F[0] / (6 * np.pi) == pytest.approx(ref.faxen_parallel(10.0), rel=2e-3)
+    assert -F[0] / (6 * np.pi) == pytest.approx(ref.faxen_parallel(10.0), rel=1e-4)  # measured 2.7e-5
 
 
 @pytest.mark.parametrize("height", sorted(ref.GOLDMAN_COX_BRENNER))
@@ -188,9 +196,9 @@ def test_goldman_cox_brenner_fixed_sphere_in_shear(height):
     Fstar, Tstar = ref.GOLDMAN_COX_BRENNER[height]
     level = 3 if height < 1.5 else 2
     r = sphere_solver(level, height, wall=True).resistance(shear_rate=1.0)
-    tol = 1e-2 if height < 1.5 else 3e-3
-    assert r.force[0] / (6 * np.pi * height) == pytest.approx(Fstar, rel=tol)
-    assert r.torque[1] / (4 * np.pi) == pytest.approx(Tstar, rel=tol)
+    # measured: F* within 5.6e-5 at every height; T* 1.8e-4 (level 3), 5.5e-4 ... 5.8e-4 (level 2)
+    assert r.force[0] / (6 * np.pi * height) == pytest.approx(Fstar, rel=2e-4)
+    assert r.torque[1] / (4 * np.pi) == pytest.approx(Tstar, rel=5e-4 if level == 3 else 1.5e-3)
 
 
 def test_bad_meshes_are_refused_with_a_clear_error():
