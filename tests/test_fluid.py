@@ -39,8 +39,10 @@ def test_sphere_drag_and_torque_at_1280_elements(sphere_levels):
 
 
 #: elements -> expected order of (drag, torque) +- eps; measured: curved_linear drag 3.99, 4.03
-#: (superconvergent on the sphere), torque 3.19, 3.12; flat_constant 1.92-1.97, 1.88-1.97
-EXPECTED_ORDERS = {"curved_linear": ((4.0, 3.15), 0.25), "flat_constant": ((2.0, 2.0), 0.15)}
+#: (superconvergent on the sphere), torque 3.19, 3.12; flat_constant 1.92-1.97, 1.88-1.97;
+#: flat_linear (the flat surface's O(h^2) error) 1.91, 1.96 and 1.79, 1.90
+EXPECTED_ORDERS = {"curved_linear": ((4.0, 3.15), 0.25), "flat_constant": ((2.0, 2.0), 0.15),
+                   "flat_linear": ((2.0, 1.85), 0.15)}
 
 
 @pytest.mark.parametrize("elements", sorted(EXPECTED_ORDERS))
