@@ -23,7 +23,9 @@ def test_the_table_is_complete(study):
     assert study.sizes["case"] == len(settings_grid(quick=True))
     assert np.all(np.isfinite(study.error.values)) and np.all(study.error.values > 0)
     assert np.all(study.wall_time.values > 0)
-    assert study.pareto.values.any()
+    for p in np.unique(study.problem.values):  # nothing beats the most accurate setting's error
+        sel = study.problem.values == p
+        assert study.pareto.values[sel][np.argmin(study.error.values[sel])]
     assert len(table(study).splitlines()) == study.sizes["case"] + 1
     for p in ("wall_sphere", "goldman_cox_brenner", "jeffery_angle", "elastic_sphere"):
         assert p in study.problem.values
@@ -42,3 +44,16 @@ def test_time_steps_buy_the_schemes_order(study):
     assert np.log2(e["rk2", 0.2] / e["rk2", 0.1]) >= 1.6
     elastic = [pick(study, problem="elastic_sphere", level=2, dt=dt) for dt in (0.1, 0.05)]
     assert np.log2(elastic[0] / elastic[1]) >= 1.6  # ab2 with the extrapolated traction
+
+
+def test_the_pareto_front_is_exactly_the_non_dominated_settings():
+    """A setting is on the front when no setting of its problem as fast or faster is more
+    accurate: a hand-made study with the answer known."""
+    import xarray as xr
+
+    from bemsweep.accuracy import pareto_front
+
+    ds = xr.Dataset({"problem": ("case", ["a", "a", "a", "a", "b", "b"]),
+                     "wall_time": ("case", [1.0, 2.0, 3.0, 4.0, 1.0, 2.0]),
+                     "error": ("case", [1e-1, 1e-2, 2e-2, 1e-3, 5e-2, 5e-2])})
+    assert pareto_front(ds).tolist() == [True, True, False, True, True, True]

@@ -131,11 +131,12 @@ def test_rigid_sphere_traction_in_shear_makes_a_45_degree_ellipsoid():
     assert imbalance.relative(1.0) < 1e-10
     deformed = mesh.moved(mesh.nodes + u)
     D, theta = taylor_deformation(deformed)
-    assert D == pytest.approx(1.25 * Ca, rel=2e-2)
-    assert theta == pytest.approx(45.0, abs=0.1)
+    assert D == pytest.approx(1.25 * Ca, rel=1.5e-3)  # measured -4.8e-4 at level 2
+    assert theta == pytest.approx(45.0, abs=1e-4)  # measured 1.7e-5 degree
+    # no first-order volume change (int x.t dS = 0 for this traction): only the geometric
+    # -D^2 of the ellipsoid the linear displacement makes (measured dV + D^2 = 9.8e-7)
     dV = deformed.volume / mesh.volume - 1.0
-    assert abs(dV + D**2) < 1e-3
-    assert abs(dV) < 5 * D**2  # second order only
+    assert abs(dV + D**2) < 5e-6
 
 
 @settings(max_examples=30, deadline=None)
