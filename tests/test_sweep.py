@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 
 import numpy as np
 import pytest
@@ -185,3 +186,45 @@ def test_point_identity_tracks_what_changes_a_result():
     assert r.stdout.strip() == point_id(a)  # stable across processes
     with pytest.raises(InputError, match="sweep"):
         sweep_from_dict(base)
+
+
+def test_a_soft_sweep_places_its_transition_and_reports_drift_and_strain(tmp_path):
+    """Ca = 0.1 at h = 3 (level 1, the quick map's numerics): r = 0.7 tumbles, r = 0.8
+    trembles, so the transition sits at their midpoint 0.75.  phase.nc's height_drift is
+    the record's vertical velocity averaged over whole periods after the transient (an
+    independent route; the slope of per-period means and the mean velocity differ by 1.5%
+    and 1.4% here, the drift not quite steady), and its max_strain the record's
+    largest edge strain, exactly."""
+    cfg = tmp_path / "soft.toml"
+    cfg.write_text("""
+[particle]
+shape = "prolate"
+orientation = 0.0
+[flow]
+capillary_number = 0.1
+[wall]
+height = 3.0
+[mesh]
+level = 1
+[time]
+t_end = 24.0
+dt = 0.1
+[sweep]
+"particle.aspect_ratio" = [0.7, 0.8]
+""")
+    out = tmp_path / "out"
+    assert cli("run", cfg, "--out", out, "-q", "-j", "1").returncode == 0
+    ph = xr.open_dataset(out / "phase.nc")
+    assert ph.regime.values.tolist() == [2, 3]  # tumbling, trembling
+    assert float(ph.transition_aspect_ratio) == pytest.approx(0.75, abs=1e-12)
+    config = sweep_from_dict(tomllib.loads(cfg.read_text()))
+    for i, (_, scene) in enumerate(config.points()):
+        tr = xr.open_dataset(out / "runs" / f"{point_id(scene)}.nc")
+        assert float(ph.max_strain[i]) == float(tr.max_strain.max()) > 0.0
+        t, vz, period = tr.time.values, tr.velocity.values[:, 2], float(ph.period[i])
+        start = t[0] + 0.25 * (t[-1] - t[0])
+        n = int((t[-1] - start) // period)
+        window = (t >= start) & (t <= start + n * period)
+        mean_vz = np.trapezoid(vz[window], t[window]) / (t[window][-1] - t[window][0])
+        assert float(ph.height_drift[i]) == pytest.approx(mean_vz, rel=0.03)
+        assert float(ph.height_drift[i]) < 0  # the split drifts toward the wall (docs/theory.md section 1)
