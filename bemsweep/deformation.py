@@ -41,11 +41,12 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.sparse.linalg import eigs
 
-from bemsweep.elastic import remove_rigid_part, rigid_modes, rigid_translation_diagonal
+from bemsweep.elastic import remove_rigid_part, rigid_translation_diagonal
 from bemsweep.errors import InputError
-from bemsweep.fluid import RigidBodySolver, cross_matrix, shear_flow
+from bemsweep.fluid import RigidBodySolver, shear_flow
 from bemsweep.kernels import blake_image_pressure, stokeslet_pressure
 from bemsweep.operators import DEFAULT_ELEMENTS
+from bemsweep.rigid_motion import cross_matrix, rigid_modes
 from bemsweep.timesteppers import largest_stable_dt
 
 

@@ -25,9 +25,9 @@ import numpy as np
 import scipy.linalg as sla
 
 from bemsweep.errors import InputError
-from bemsweep.fluid import cross_matrix
 from bemsweep.operators import Discretisation
 from bemsweep.quadrature import QuadratureOptions
+from bemsweep.rigid_motion import rigid_modes
 
 
 # ------------------------------------------------------------ pure material functions
@@ -69,14 +69,6 @@ def rigid_translation_diagonal(A, row_sum):
     blocks[idx, :, idx, :] = 0.0
     blocks[idx, :, idx, :] = np.asarray(row_sum, dtype=float) - blocks.sum(axis=2)
     return A
-
-
-def rigid_modes(points, center):
-    """(3n, 6) nodal fields of the six rigid motions at (n, 3) points: the translations
-    e_k and the rotations e_k x (x - center)."""
-    r = np.asarray(points, dtype=float) - center
-    n = len(r)
-    return np.hstack([np.tile(np.eye(3), (n, 1)), -cross_matrix(r).reshape(3 * n, 3)])
 
 
 def remove_rigid_part(field, functionals, modes):

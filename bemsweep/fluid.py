@@ -24,20 +24,7 @@ import scipy.linalg as sla
 
 from bemsweep.operators import DEFAULT_ELEMENTS, Discretisation, element_type
 from bemsweep.quadrature import QuadratureOptions
-
-
-def cross_matrix(r):
-    """``[r]_x`` with ``[r]_x v = r x v``, for (..., 3) arrays."""
-    r = np.asarray(r, dtype=float)
-    z = np.zeros(r.shape[:-1])
-    return np.stack(
-        [
-            np.stack([z, -r[..., 2], r[..., 1]], -1),
-            np.stack([r[..., 2], z, -r[..., 0]], -1),
-            np.stack([-r[..., 1], r[..., 0], z], -1),
-        ],
-        -2,
-    )
+from bemsweep.rigid_motion import rigid_modes
 
 
 def shear_flow(points, shear_rate):
@@ -209,11 +196,8 @@ class RigidBodySolver:
     @cached_property
     def _rigid_columns(self):
         """Velocity at the targets of U (3n, 3) and of Omega (3n, 3)."""
-        r = self.disc.targets - self.center
-        n = len(r)
-        cu = np.tile(np.eye(3), (n, 1))
-        co = -cross_matrix(r).reshape(3 * n, 3)  # Omega x r = -[r]_x Omega
-        return cu, co
+        modes = rigid_modes(self.disc.targets, self.center)
+        return modes[:, :3], modes[:, 3:]
 
     @cached_property
     def _null_column(self):

@@ -7,7 +7,8 @@ from hypothesis import strategies as st
 
 from bemsweep.elastic import elastic_compliance, lame_parameters, linear_strain, linear_stress
 from bemsweep.errors import InputError
-from bemsweep.fluid import RigidBodySolver, cross_matrix
+from bemsweep.fluid import RigidBodySolver
+from bemsweep.rigid_motion import rigid_modes
 from bemsweep.geometry import icosphere, inclination_rotation, spheroid
 from bemsweep.geometry.metrics import taylor_deformation
 from bemsweep.operators import Discretisation
@@ -36,7 +37,7 @@ def patch_error(ec, stress, rotation=None):
         x, n = x @ rotation.T, n @ rotation.T
     u, _ = ec.displacement(n @ stress, rotation=rotation)
     d = (u - x @ eps.T).reshape(-1)
-    rigid = np.hstack([np.tile(np.eye(3), (len(x), 1)), -cross_matrix(x).reshape(-1, 3)])
+    rigid = rigid_modes(x, np.zeros(3))
     coef, *_ = np.linalg.lstsq(rigid, d, rcond=None)
     return np.linalg.norm(d - rigid @ coef) / np.linalg.norm(x @ eps.T)
 
