@@ -173,7 +173,7 @@ class SurfaceVelocitySolver:
     """
 
     def __init__(self, mesh, *, wall=False, viscosity=1.0, elements=DEFAULT_ELEMENTS, quadrature=None,
-                 source=None, validate=True, rigid=None, lagged=None, frame=None):
+                 source=None, validate=True, rigid=None, recycled_lu=None, frame=None):
         if rigid is None:
             rigid = RigidBodySolver(mesh, wall=wall, viscosity=viscosity, elements=elements, quadrature=quadrature,
                                     validate=validate)
@@ -185,8 +185,8 @@ class SurfaceVelocitySolver:
         self.viscosity = rigid.viscosity
         self.disc = rigid.disc
         self.source = mesh.centroid if source is None else np.asarray(source, dtype=float)
-        # a LaggedLU solves single right-hand sides by GMRES; frame: this body's rotation
-        self.lagged = lagged
+        # a RecycledLU solves single right-hand sides by GMRES; frame: this body's rotation
+        self.recycled_lu = recycled_lu
         self.frame = np.eye(3) if frame is None else np.asarray(frame, dtype=float)
 
     @cached_property
@@ -237,13 +237,13 @@ class SurfaceVelocitySolver:
 
     def solve(self, traction, ambient):
         """v (3 ndof, k) for flat tractions (3 ndof, k) and ambient velocities (3 ndof, k):
-        one column by GMRES on the lagged LU when there is one, else the direct LU."""
+        one column by GMRES on the recycled LU when there is one, else the direct LU."""
         n3 = 3 * self.disc.ndof
         rhs = np.empty((n3 + 1,) + traction.shape[1:])
         rhs[:n3] = ambient + self.single_layer_product(traction)
         rhs[n3] = self.flux_rows[1] @ traction
-        if self.lagged is not None and rhs.ndim == 2 and rhs.shape[1] == 1:
-            x = self.lagged.solve(self._matvec, lambda: (*self._factorised(), 0), rhs[:, 0], self.frame)
+        if self.recycled_lu is not None and rhs.ndim == 2 and rhs.shape[1] == 1:
+            x = self.recycled_lu.solve(self._matvec, lambda: (*self._factorised(), 0), rhs[:, 0], self.frame)
             return x[:n3, None]
         return sla.lu_solve(self.lu, rhs, check_finite=False)[:n3]
 
@@ -288,11 +288,11 @@ class DeformationModel:
     ``compliance`` is the body's :class:`ElasticCompliance` (reference shape, body
     frame); ``shear_modulus`` G in units of mu gamma_dot (= 1/Ca).  A state is (centroid
     c, rotation R body -> lab, displacement u (Nn, 3) body frame, in the range of C);
-    its surface is x = c + R (X + u).  ``lagged``: a :class:`LaggedLU` for the fluid's
+    its surface is x = c + R (X + u).  ``recycled_lu``: a :class:`RecycledLU` for the fluid's
     single right-hand sides along a trajectory.
     """
 
-    def __init__(self, compliance, shear_modulus, *, wall=False, viscosity=1.0, quadrature=None, lagged=None):
+    def __init__(self, compliance, shear_modulus, *, wall=False, viscosity=1.0, quadrature=None, recycled_lu=None):
         if not shear_modulus > 0:
             raise InputError(f"shear modulus {shear_modulus!r}: must be > 0 (Ca = 0 is a rigid body)")
         self.compliance = compliance
@@ -302,14 +302,14 @@ class DeformationModel:
         self.viscosity = float(viscosity)
         self.elements = "curved_linear" if compliance.mesh.curved else "flat_linear"
         self.quadrature = quadrature
-        self.lagged = lagged
+        self.recycled_lu = recycled_lu
 
     def surface(self, centroid, rotation, displacement):
         return self.body.moved(np.asarray(centroid, float) + (self.body.nodes + displacement) @ np.asarray(rotation).T)
 
     def fluid(self, mesh, validate=True, frame=None):
         return SurfaceVelocitySolver(mesh, wall=self.wall, viscosity=self.viscosity, elements=self.elements,
-                                     quadrature=self.quadrature, validate=validate, lagged=self.lagged, frame=frame)
+                                     quadrature=self.quadrature, validate=validate, recycled_lu=self.recycled_lu, frame=frame)
 
     # ------------------------------------------------------------ the elastic state at the corners
     @cached_property

@@ -31,7 +31,7 @@ from bemsweep.deformation import DeformationModel
 from bemsweep.elastic import elastic_compliance
 from bemsweep.errors import InputError, MeshError
 from bemsweep.fixed_point import Anderson
-from bemsweep.fluid import LaggedLU, RigidBodySolver, shear_flow
+from bemsweep.fluid import RecycledLU, RigidBodySolver, shear_flow
 from bemsweep.geometry import ellipsoid_mesh, inclination_rotation, spheroid_semi_axes
 from bemsweep.geometry.metrics import gap_element_size, max_edge_strain, taylor_deformation
 from bemsweep.operators import element_type
@@ -105,7 +105,7 @@ class ParticleModel:
         # extrapolation by (LaggedShapeUpdate sets it as the run goes)
         self.shape_contraction = 0.0
         # an earlier step's fluid LU preconditions the next solves (one per system kind)
-        self.fluid_lu = LaggedLU()
+        self.fluid_lu = RecycledLU()
 
     # ------------------------------------------------------------ pieces built once
     @cached_property
@@ -115,7 +115,7 @@ class ParticleModel:
     @cached_property
     def deformation(self):
         """The deformation-velocity coupling; its fluid elements match the displacement's order."""
-        return DeformationModel(self.compliance, 1.0 / self.ca, wall=self.wall, lagged=self.fluid_lu)
+        return DeformationModel(self.compliance, 1.0 / self.ca, wall=self.wall, recycled_lu=self.fluid_lu)
 
     @cached_property
     def body_solver(self):
@@ -179,7 +179,7 @@ class ParticleModel:
             return Rates(r.velocity, r.angular_velocity, None, mesh, r.displacement_rate, r.imbalance,
                          r.traction_rate)
         solver = RigidBodySolver(mesh, wall=self.wall, elements=self.scene.mesh.elements, center=state.centroid,
-                                 validate=False, lagged=self.fluid_lu, frame=R)
+                                 validate=False, recycled_lu=self.fluid_lu, frame=R)
         m = solver.mobility()
         return Rates(m.velocity, m.angular_velocity, m.traction @ R, mesh)
 

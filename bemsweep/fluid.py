@@ -12,7 +12,7 @@ problem adds U, Omega as unknowns and the force- and torque-free conditions.
 One :class:`RigidBodySolver` per placed mesh: the operator is assembled once and each
 bordered system is LU-factorised on first use, then reused for every right-hand side.
 A time stepper whose body moves and deforms a little per step passes a
-:class:`LaggedLU` instead: the mobility system is then solved by GMRES preconditioned
+:class:`RecycledLU` instead: the mobility system is then solved by GMRES preconditioned
 with the LU of an earlier step's system, refactorised only when GMRES slows down.
 """
 
@@ -71,7 +71,7 @@ def gmres(matvec, precondition, b, x0, tol, max_iterations):
     return None, max_iterations
 
 
-class LaggedLU:
+class RecycledLU:
     """The LU of an earlier shape's bordered system, to precondition the next shapes'
     (a time stepper's body moves and deforms a little per step).  One per system kind:
     the rigid mobility problem and the direct equation of the full coupling each keep
@@ -112,7 +112,7 @@ class LaggedLU:
 
     def solve(self, matvec, factorise, rhs, frame):
         """x with A x = rhs for the current system A (its ``matvec``), by GMRES on the
-        lagged LU; ``factorise()`` -> (lu, piv, trans) of A, called when there is no
+        recycled LU; ``factorise()`` -> (lu, piv, trans) of A, called when there is no
         LU of this size yet or GMRES slowed down (A then becomes the preconditioner)."""
         self.solves += 1
         x = its = None
@@ -152,7 +152,7 @@ class RigidBodySolver:
     """
 
     def __init__(self, mesh, *, wall=False, viscosity=1.0, elements=DEFAULT_ELEMENTS,
-                 quadrature=None, center=None, validate=True, lagged=None, frame=None):
+                 quadrature=None, center=None, validate=True, recycled_lu=None, frame=None):
         curved, order = element_type(elements)
         if curved != mesh.curved:
             raise ValueError(f"elements = {elements!r} needs a {'curved' if curved else 'flat'} mesh")
@@ -163,8 +163,8 @@ class RigidBodySolver:
         self.viscosity = float(viscosity)
         self.disc = Discretisation(mesh, order, quadrature or QuadratureOptions())
         self.center = mesh.centroid if center is None else np.asarray(center, dtype=float)
-        # a LaggedLU solves the mobility problem iteratively; frame: this body's rotation
-        self.lagged = lagged
+        # a RecycledLU solves the mobility problem iteratively; frame: this body's rotation
+        self.recycled_lu = recycled_lu
         self.frame = np.eye(3) if frame is None else np.asarray(frame, dtype=float)
 
     @cached_property
@@ -244,10 +244,10 @@ class RigidBodySolver:
         return out
 
     def _solve_mobility(self, rhs):
-        """The direct LU solve, or GMRES preconditioned by the lagged LU."""
-        if self.lagged is None:
+        """The direct LU solve, or GMRES preconditioned by the recycled LU."""
+        if self.recycled_lu is None:
             return sla.lu_solve(self.mobility_lu, rhs, trans=1, check_finite=False)
-        return self.lagged.solve(self._mobility_matvec, lambda: (*self._factorised(*self._mobility_border), 1), rhs,
+        return self.recycled_lu.solve(self._mobility_matvec, lambda: (*self._factorised(*self._mobility_border), 1), rhs,
                                  self.frame)
 
     @cached_property

@@ -5,7 +5,7 @@ import pytest
 
 from bemsweep import reference as ref
 from bemsweep.errors import MeshError
-from bemsweep.fluid import LaggedLU, RigidBodySolver
+from bemsweep.fluid import RecycledLU, RigidBodySolver
 from bemsweep.geometry import Mesh, ellipsoid_mesh, icosphere, inclination_rotation, place, spheroid
 from collections import Counter
 
@@ -87,7 +87,7 @@ def test_mobility_and_resistance_are_one_consistent_system(sphere_levels):
     np.testing.assert_allclose(r.traction, m.traction, atol=1e-9)
 
 
-def test_a_lagged_lu_gives_the_direct_mobility_of_a_moved_and_deformed_body():
+def test_a_recycled_lu_gives_the_direct_mobility_of_a_moved_and_deformed_body():
     """GMRES preconditioned with the LU of another shape, in another orientation (the
     earlier step of a time stepper), converges to the direct solution of this shape."""
     from bemsweep.dynamics import rotation_matrix
@@ -96,11 +96,11 @@ def test_a_lagged_lu_gives_the_direct_mobility_of_a_moved_and_deformed_body():
     R0, R1 = rotation_matrix([0.1, 0.4, -0.2]), rotation_matrix([0.15, 0.45, -0.1])
     dented = body.moved(body.nodes * [1.005, 0.9975, 0.9975] + [0.0, 0.0, 0.002])  # a step's worth of deformation
 
-    def solver(mesh, R, lagged):
+    def solver(mesh, R, recycled_lu):
         placed = mesh.transformed(R, [0.0, 0.0, 2.0])
-        return RigidBodySolver(placed, wall=True, lagged=lagged, frame=R, center=[0.0, 0.0, 2.0])
+        return RigidBodySolver(placed, wall=True, recycled_lu=recycled_lu, frame=R, center=[0.0, 0.0, 2.0])
 
-    lag = LaggedLU()
+    lag = RecycledLU()
     solver(body, R0, lag).mobility()  # factorises: the preconditioner
     runs = [solver(dented, R1, lag).mobility() for _ in range(2)]
     direct = solver(dented, R1, None).mobility()
