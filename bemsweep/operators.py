@@ -38,7 +38,7 @@ from bemsweep.quadrature import (
 
 _JIT = dict(cache=True, nogil=True, fastmath=True, error_model="numpy")
 
-# Operators, by kernel id; each id names a kernel of the uniform signature in
+# Operators, by kernel id; each id names a kernel's pair form in
 # bemsweep.kernels.  The assembler receives an id as the *length of a tuple*: a type, so
 # every (kernel, image) pair gets its own cached machine code in which the id is a
 # constant and the kernel is inlined into the quadrature loops (a runtime id costs 3x,

@@ -4,9 +4,10 @@
 outward normal ``n``, ``r = y - x``.  Boundary integral equation of the body:
 ``c_ij u_j(x) + PV int T_ij u_j dS = int U_ij t_j dS`` with
 ``U_ij = [(3 - 4 nu) delta_ij + rh_i rh_j] / (16 pi G (1 - nu) r)``.  The kernels take the
-uniform signature of :mod:`bemsweep.kernels.stokes`, ``params = (poisson_ratio,)``; U is
-assembled from :func:`coulomb` and the Stokeslet so that its incompressible part can be
-corrected exactly (``bemsweep.elastic``).
+pair form of :mod:`bemsweep.kernels.stokes`, ``params = (poisson_ratio,)``; U is
+assembled from :func:`coulomb_pair` (delta_ij / r) and the Stokeslet, 16 pi G (1 - nu) U =
+2 (1 - 2 nu) delta / r + G_stokes, so that its incompressible part can be corrected
+exactly (``bemsweep.elastic``).
 """
 
 import numba as nb
@@ -22,13 +23,6 @@ def coulomb_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
     """delta_ij / r as a 9-tuple (the pair form of bemsweep.kernels.stokes)."""
     inv = separation(y0, y1, y2, x0, x1, x2, eps)[3]
     return (inv, 0.0, 0.0, 0.0, inv, 0.0, 0.0, 0.0, inv)
-
-
-@nb.njit(**_JIT)
-def coulomb(x, y, n, params, out, work):
-    """delta_ij / r.  With the Stokeslet it spells Kelvin's displacement kernel,
-    16 pi G (1 - nu) U = 2 (1 - 2 nu) delta / r + G_stokes (see bemsweep.elastic)."""
-    store9(coulomb_pair(x[0], x[1], x[2], y[0], y[1], y[2], n[0], n[1], n[2], params, 0.0), out)
 
 
 @nb.njit(**_JIT)
@@ -55,8 +49,3 @@ def kelvin_traction_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
         c * _kelvin_entry(h2, h0, n2, n0, 0.0, d, m), c * _kelvin_entry(h2, h1, n2, n1, 0.0, d, m),
         c * _kelvin_entry(h2, h2, n2, n2, 1.0, d, m),
     )
-
-
-@nb.njit(**_JIT)
-def kelvin_traction(x, y, n, params, out, work):
-    store9(kelvin_traction_pair(x[0], x[1], x[2], y[0], y[1], y[2], n[0], n[1], n[2], params, 0.0), out)

@@ -173,37 +173,26 @@ def blake_image_stress(x, y, out):
             out[m // 3, m % 3, k] = t[m]
 
 
-# ------------------------------------------------------------ uniform signature
-# K(x target, y integration point, n normal at y, params, out (3, 3), work (3, 3, 3)):
-# the form that bemsweep.operators.assemble integrates; ``params`` holds material
-# constants (unused by the Stokes kernels).  The free-space ones are singular at
-# y = x; the image ones are nearly singular at y = x* only.
-#
-# Most also come as ``*_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)``, the
-# same kernel as a row-major 9-tuple of scalars: inlined into a loop over targets it
-# vectorises (the far field of bemsweep.operators).  ``eps`` is added to the squared
-# distance: 0 for a real pair, 1 for a masked lane (a finite value, multiplied by 0).
+# ------------------------------------------------------------ the integrated kernels
+# ``K_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)``: x the target, y the
+# integration point, n the normal at y; the kernel as a row-major 9-tuple of scalars, the
+# form bemsweep.operators.assemble integrates (inlined into a loop over targets it
+# vectorises).  ``params`` holds material constants (unused by the Stokes kernels);
+# ``eps`` is added to the squared distance: 0 for a real pair, 1 for a masked lane (a
+# finite value, multiplied by 0).  The free-space kernels are singular at y = x; the
+# image ones are nearly singular at y = x* only.
 
 
 @nb.njit(**_JIT)
 def single_layer_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+    """G_ij(x, y): velocity at the target of a point force at the integration point."""
     return stokeslet9(x0, x1, x2, y0, y1, y2, eps)
 
 
 @nb.njit(**_JIT)
-def single_layer(x, y, n, params, out, work):
-    """G_ij(x, y): velocity at the target of a point force at the integration point."""
-    stokeslet(x, y, out)
-
-
-@nb.njit(**_JIT)
 def single_layer_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+    """Blake's image system of that point force (the wall z = 0)."""
     return blake_image9(x0, x1, x2, y0, y1, y2, eps)
-
-
-@nb.njit(**_JIT)
-def single_layer_image(x, y, n, params, out, work):
-    blake_image(x, y, out)
 
 
 @nb.njit(**_JIT)
@@ -212,12 +201,6 @@ def single_layer_pressure_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
     r0, r1, r2, inv = separation(x0, x1, x2, y0, y1, y2, eps)
     c = 2.0 * inv * inv * inv
     return (c * r0, c * r1, c * r2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-
-
-@nb.njit(**_JIT)
-def single_layer_pressure(x, y, n, params, out, work):
-    """Row 0: the pressure vector P_j(x, y) of a point force at y (rows 1, 2 zero)."""
-    store9(single_layer_pressure_pair(x[0], x[1], x[2], y[0], y[1], y[2], 0.0, 0.0, 0.0, params, 0.0), out)
 
 
 @nb.njit(**_JIT)
@@ -234,11 +217,6 @@ def single_layer_pressure_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params,
 
 
 @nb.njit(**_JIT)
-def single_layer_pressure_image(x, y, n, params, out, work):
-    store9(single_layer_pressure_image_pair(x[0], x[1], x[2], y[0], y[1], y[2], 0.0, 0.0, 0.0, params, 0.0), out)
-
-
-@nb.njit(**_JIT)
 def stress_flux_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
     """T_ijk(y, x) n_k(y) = -6 r_i r_j (r . n) / r^5, r = y - x."""
     r0, r1, r2, inv = separation(y0, y1, y2, x0, x1, x2, eps)
@@ -247,12 +225,6 @@ def stress_flux_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
     t02 = c * r0 * r2
     t12 = c * r1 * r2
     return (c * r0 * r0, t01, t02, t01, c * r1 * r1, t12, t02, t12, c * r2 * r2)
-
-
-@nb.njit(**_JIT)
-def stress_flux(x, y, n, params, out, work):
-    """T_ijk(y, x) n_k(y): stress on the surface of a point force at the target."""
-    store9(stress_flux_pair(x[0], x[1], x[2], y[0], y[1], y[2], n[0], n[1], n[2], params, 0.0), out)
 
 
 @nb.njit(**_JIT)
@@ -267,11 +239,6 @@ def double_layer_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
     part is symmetric and needs no such twin."""
     k = image_stress9(y0, y1, y2, x0, x1, x2, n0, n1, n2, eps)
     return (k[0], k[3], k[6], k[1], k[4], k[7], k[2], k[5], k[8])
-
-
-@nb.njit(**_JIT)
-def stress_flux_image(x, y, n, params, out, work):
-    store9(stress_flux_image_pair(x[0], x[1], x[2], y[0], y[1], y[2], n[0], n[1], n[2], params, 0.0), out)
 
 
 @nb.njit(parallel=True, **_JIT)
