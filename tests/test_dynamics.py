@@ -39,10 +39,10 @@ def test_rigid_prolate_tumbles_with_jefferys_period_and_angle():
     ds = run(rigid_prolate(1.6 * P, 0.05, "rk2"))
     c = classify_regime(ds, transient=0.0)
     assert c.regime == "tumbling"
-    assert c.period == pytest.approx(P, rel=1e-2)
+    assert c.period == pytest.approx(P, rel=5e-4)  # measured 1.0e-4
     one = ds.time.values <= P
     jeff = np.degrees(ref.jeffery_angle(0.5, ds.time.values[one]))
-    assert np.abs(ds.inclination.values[one] - jeff).max() < 1.0
+    assert np.abs(ds.inclination.values[one] - jeff).max() < 0.06  # measured 0.020 degree
 
 
 @pytest.mark.parametrize("name", sorted(SCHEMES))
@@ -62,43 +62,45 @@ def test_elastic_sphere_tank_treads_unbounded(nu):
     ds = run(scene(particle={"poisson_ratio": nu}, flow={"capillary_number": Ca}, time={"t_end": 3.0}))
     c = classify_regime(ds, transient=0.5)
     assert c.regime == "tank_treading"
-    assert c.deformation_mean == pytest.approx(1.25 * Ca, rel=2e-2)
-    assert c.inclination_mean == pytest.approx(45.0, abs=1.0)
+    assert c.deformation_mean == pytest.approx(1.25 * Ca, rel=5e-3)  # measured 2.0e-3 (nu 0.3), 1.9e-3 (0.49)
+    assert c.inclination_mean == pytest.approx(45.0, abs=0.02)  # measured -0.0036 degree
     # the material turns at the vorticity's rate gammadot/2 while the shape stands still
     rate = np.polyfit(ds.time.values[30:], ds.material_angle.values[30:], 1)[0]
-    assert rate == pytest.approx(-np.degrees(0.5), rel=5e-3)
+    assert rate == pytest.approx(-np.degrees(0.5), rel=1e-4)  # measured 1.6e-5
     D = ds.taylor_deformation.values[-1]
     dV = ds.volume.values[-1] / ds.volume.values[0] - 1
     assert abs(dV) < 2 * D**2  # second order only
     if nu == 0.49:  # nearly incompressible: only the geometric -D^2 remains
-        assert abs(dV + D**2) < 1e-3
+        assert abs(dV + D**2) < 3e-4  # measured 6.2e-5
 
 
 def test_elastic_sphere_near_the_wall_tank_treads_and_reports_its_drift():
     ds = run(scene(flow={"capillary_number": 0.05}, wall={"height": 2.0}, time={"t_end": 4.0}))
     c = classify_regime(ds, transient=0.5)
     assert c.regime == "tank_treading"
-    assert 40.0 < c.inclination_mean < 50.0  # the wall tilts the steady shape a little
-    assert 1.0 < c.deformation_mean / (1.25 * 0.05) < 1.2  # the wall deforms it more (+11% at gap 1)
+    # regression values (this code, level 2, 2026-12-15) beside the physics bounds
+    assert 44.9 < c.inclination_mean < 45.2  # the wall tilts the steady shape a little: 45.05
+    assert 1.09 < c.deformation_mean / (1.25 * 0.05) < 1.13  # the wall deforms it more: +11.2% at gap 1
     U = ds.velocity.values[-1]
-    assert 1.6 < U[0] < 2.0  # translates with the flow, slowed by the wall
-    assert np.isfinite(c.height_drift) and abs(c.height_drift) < 1e-2
+    assert 1.85 < U[0] < 2.0  # translates with the flow, slower than u_inf(h) = 2: 1.914
+    assert -5e-3 < c.height_drift < -2e-3  # toward the wall (the split): -3.4e-3 gammadot a
     assert ds.gap.values.min() > 0.9
 
 
-@pytest.mark.parametrize("aspect_ratio, regime, period", [(0.5, "tumbling", 8.18), (0.95, "trembling", 6.37)])
+@pytest.mark.parametrize("aspect_ratio, regime, period", [(0.5, "tumbling", 8.18), (0.95, "trembling", 6.365)])
 def test_soft_prolates_near_the_wall_tumble_or_tremble(aspect_ratio, regime, period):
     """The paper's two modes at Ca = 0.1, h = 3.  Level 1 and dt = 0.1 give the same
-    regimes and periods as level 2 with dt = 0.05 (8.18 and 6.365) to 0.1%."""
+    regimes and periods as level 2 with dt = 0.05 (8.18 and 6.365) to 0.1%: regression
+    values of this code (level 1 measured 8.1818 and 6.3653, 2026-12-15)."""
     sc = scene(particle={"shape": "prolate", "aspect_ratio": aspect_ratio, "orientation": 0.0},
                flow={"capillary_number": 0.1}, wall={"height": 3.0}, mesh={"level": 1},
                time={"t_end": 18.0, "dt": 0.1})
     ds = run(sc)
     c = classify_regime(ds)
     assert c.regime == regime
-    assert c.period == pytest.approx(period, rel=1e-2)
+    assert c.period == pytest.approx(period, rel=2e-3)
     if regime == "trembling":  # bounded oscillation about 45 degrees, not through the flow direction
-        assert 40.0 < c.inclination_mean < 50.0 and 2.0 < c.inclination_amplitude < 15.0
+        assert 44.0 < c.inclination_mean < 46.0 and 5.0 < c.inclination_amplitude < 7.0  # 44.80, 5.84
     assert c.height_drift < 0  # the paper's split drifts toward the wall (docs/theory.md section 1)
 
 
