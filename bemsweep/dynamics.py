@@ -12,8 +12,9 @@ iterated to a fixed point); the reference body moves rigidly with (U, Omega).  W
 gives the surface velocity (``bemsweep.deformation``), and u is integrated in time.
 
 A run stops with a named reason rather than go on wrong: a gap the mesh cannot resolve,
-an invalid surface, a shape update that stops contracting (measured as the run goes), a
-time step past the stable one, a volume blow-up.
+an invalid surface, a shape whose fixed point does not converge or lies through the wall
+(the lagged update's contraction is measured as the run goes), a time step past the
+stable one, a volume blow-up.
 
 Only the effects a scene asks for are built: no wall, no image kernels; no elasticity
 (or Ca = 0), no elastic operator; a rigid body in unbounded flow assembles its fluid

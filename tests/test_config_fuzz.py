@@ -36,6 +36,7 @@ from bemsweep import scene as scene_module
 from bemsweep.cli import main
 from bemsweep.scene import TABLES
 from bemsweep.sweep.config import MAX_POINTS
+from bemsweep.trajectory import toml_dumps
 
 # ---------------------------------------------------------------------------- the schema
 
@@ -342,51 +343,7 @@ def chaos_sweep(draw):
 
 # ---------------------------------------------------------------------------- TOML text
 
-BARE = re.compile(r"[A-Za-z0-9_-]+")
-
-
-def _string(s):
-    out = []
-    for ch in s:
-        if ch in '"\\':
-            out.append("\\" + ch)
-        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
-            out.append(f"\\u{ord(ch):04x}")
-        else:
-            out.append(ch)
-    return '"' + "".join(out) + '"'
-
-
-def _key(k):
-    return k if BARE.fullmatch(k) else _string(k)
-
-
-def _value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
-    if isinstance(v, str):
-        return _string(v)
-    if isinstance(v, (datetime.datetime, datetime.date, datetime.time)):
-        return v.isoformat()
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(map(_value, v)) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(v)
-
-
-def to_toml(doc):
-    """Root keys first, then one [table] per dict (its own dicts inline)."""
-    lines = [f"{_key(k)} = {_value(v)}" for k, v in doc.items() if not isinstance(v, dict)]
-    for name, table in doc.items():
-        if isinstance(table, dict):
-            lines.append(f"[{_key(name)}]")
-            lines += [f"{_key(k)} = {_value(v)}" for k, v in table.items()]
-    return "\n".join(lines) + "\n"
+to_toml = toml_dumps  # the project's writer (round-tripped in tests/test_toml.py)
 
 
 @st.composite

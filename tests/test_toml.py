@@ -1,6 +1,7 @@
 """bemsweep.trajectory.toml_dumps writes TOML that reads back as what it was given: the
 scene and config text in every output file, and the sweep folder's sweep.toml."""
 
+import datetime
 import math
 import tomllib
 
@@ -28,6 +29,10 @@ def test_non_finite_floats_and_control_characters_round_trip():
     back = tomllib.loads(toml_dumps(doc))
     assert back == doc
     assert math.isnan(tomllib.loads(toml_dumps({"t": {"n": math.nan}}))["t"]["n"])
+    times = {"t": {"at": datetime.datetime(2026, 12, 15, 17, 30, 0, 5, tzinfo=datetime.timezone.utc),
+                   "local": datetime.datetime(2026, 12, 15, 17, 30), "day": datetime.date(2026, 12, 15),
+                   "clock": datetime.time(17, 30, 1)}}
+    assert tomllib.loads(toml_dumps(times)) == times
 
 
 def test_the_sweep_configs_round_trip():  # (the scene's: tests/test_scene.py)
