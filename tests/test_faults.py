@@ -273,7 +273,9 @@ def test_a_dask_worker_killed_mid_sweep_does_not_stop_it(tmp_path, capsys, allow
         pids = client.run(os.getpid)
         with started("run", cfg, "--out", out, "--scheduler", cluster.scheduler_address, "-q") as proc:
             wait_for_records(out, 1, proc)
-            busy = [w for w, keys in client.processing().items() if keys]
+            deadline = time.time() + 10  # between two points a worker may hold nothing for a moment
+            while not (busy := [w for w, keys in client.processing().items() if keys]) and time.time() < deadline:
+                time.sleep(0.01)
             assert busy, "the kill must hit a running point"
             os.kill(pids[busy[0]], signal.SIGKILL)  # its nanny starts a new one
             stdout, err = proc.communicate(timeout=120)

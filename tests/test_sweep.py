@@ -44,10 +44,16 @@ def records(folder):
 
 
 def same_phase(a, b):
+    # Regimes, statuses and counts equal exactly; floats to 1e-12: a Dask worker runs its BLAS
+    # on one thread (the nanny sets OMP_NUM_THREADS=1), which reorders sums (measured 7.6e-16)
     a, b = xr.open_dataset(a), xr.open_dataset(b)
     assert set(a.data_vars) == set(b.data_vars)
     for name in a.data_vars:
-        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+        x, y = a[name].values, b[name].values
+        if np.issubdtype(x.dtype, np.floating):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=0, equal_nan=True, err_msg=name)
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=name)
     assert a.attrs["config"] == b.attrs["config"]
 
 
