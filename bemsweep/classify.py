@@ -35,6 +35,7 @@ class Classification:
     confidence: float  # 0..1: regularity of the repeats the period rests on
     reason: str = ""
     height_drift: float = np.nan  # mean d(z_c)/dt over the judged window: lift (> 0) or approach
+    period_spread: float = np.nan  # relative spread (max - min) / mean of the last ``repeats`` intervals
 
     @property
     def regime_code(self):
@@ -50,11 +51,19 @@ class ClassifierOptions:
     steady_tolerance: float = 0.5  # degrees: a smaller inclination amplitude is steady
     deformation_tolerance: float = 0.01  # relative D amplitude that counts as steady
     min_periods: float = 1.0  # repeats needed before a period is reported
+    # a run that stops once decided (time.stop_when_decided) needs its last ``repeats``
+    # intervals (half turns, or oscillations) to agree to ``period_tolerance``, or a steady
+    # state held for ``steady_span`` (1/gammadot)
+    repeats: int = 2
+    period_tolerance: float = 1e-2
+    steady_span: float = 10.0
 
     def __post_init__(self):
         if not 0.0 <= self.transient < 1.0:
             raise InputError(f"classify.transient = {self.transient!r}: must be in [0, 1)")
-        for key in ("steady_tolerance", "deformation_tolerance", "min_periods"):
+        if isinstance(self.repeats, bool) or not isinstance(self.repeats, int) or self.repeats < 1:
+            raise InputError(f"classify.repeats = {self.repeats!r}: must be an integer >= 1")
+        for key in ("steady_tolerance", "deformation_tolerance", "min_periods", "period_tolerance", "steady_span"):
             if not getattr(self, key) > 0:
                 raise InputError(f"classify.{key} = {getattr(self, key)!r}: must be > 0")
 
@@ -81,6 +90,14 @@ def _regularity(intervals):
     return float(np.clip(1.0 - np.std(intervals) / np.mean(intervals), 0.0, 1.0))
 
 
+def _spread(intervals, n):
+    """(max - min) / mean of the last ``n`` intervals; NaN with fewer."""
+    if len(intervals) < n:
+        return np.nan
+    last = np.asarray(intervals[-n:])
+    return float(np.ptp(last) / np.mean(last))
+
+
 @register_classifier("inclination")
 def classify_by_inclination(ds, options):
     """Judge from the unwrapped inclination theta(t) and the Taylor deformation D(t)."""
@@ -94,7 +111,6 @@ def classify_by_inclination(ds, options):
     t, theta, D = t[keep], ds["inclination"].values[keep], ds["taylor_deformation"].values[keep]
     if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(D))):
         return _unclassified("non-finite inclination or deformation", theta, D)
-    span = t[-1] - t[0]
     turn = theta[-1] - theta[0]
     d_mean, d_amp = float(D.mean()), float(np.ptp(D) / 2)
     rate = np.diff(theta)
@@ -109,7 +125,7 @@ def classify_by_inclination(ds, options):
         marks = np.interp(levels, np.maximum.accumulate(s), t)  # interp needs increasing x
         period = float(np.mean(np.diff(marks)))
         return Classification("tumbling", period, np.nan, 90.0, d_mean, d_amp, abs(turn) / 180.0,
-                              _regularity(np.diff(marks)))
+                              _regularity(np.diff(marks)), period_spread=_spread(np.diff(marks), options.repeats))
     if abs(turn) > 90.0 and np.all(np.sign(rate) == np.sign(turn)):
         return _unclassified(f"too short: the axis turned {abs(turn):.0f} degrees monotonically, not yet 180", theta, D)
     th_mean, th_amp = float(theta.mean()), float(np.ptp(theta) / 2)
@@ -126,7 +142,8 @@ def classify_by_inclination(ds, options):
         return _unclassified("not converged: the oscillation is still decaying", theta, D)
     intervals = np.diff(ups)
     return Classification("trembling", float(intervals.mean()), th_mean, th_amp, d_mean, d_amp,
-                          float(len(intervals)), _regularity(intervals))
+                          float(len(intervals)), _regularity(intervals),
+                          period_spread=_spread(intervals, options.repeats))
 
 
 def period_means(t, y, period, start):
@@ -164,3 +181,17 @@ def classify_regime(ds, method="inclination", **options):
     opts = ClassifierOptions(**options)
     result = CLASSIFIERS[method](ds, opts)
     return replace(result, height_drift=height_drift(ds, opts.transient, result.period))
+
+
+def decision(c, span, options=ClassifierOptions()):
+    """Why the run so far decides its regime ("" while it does not), from its
+    classification ``c`` and the length ``span`` (1/gammadot) of the run: the same
+    classification as at any later time, and the period measured to
+    ``options.period_tolerance`` (a steady state: held for ``options.steady_span``)."""
+    if c.regime == "tank_treading":
+        held = (1.0 - options.transient) * span / 2.0  # the late half of the judged window
+        return f"steady for {held:.3g}/gammadot" if held >= options.steady_span else ""
+    if c.regime in ("tumbling", "trembling") and c.period_spread <= options.period_tolerance:
+        what = "half turns" if c.regime == "tumbling" else "oscillations"
+        return f"{options.repeats} {what} agree to {c.period_spread:.1e}"
+    return ""

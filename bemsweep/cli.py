@@ -67,7 +67,7 @@ def simulate(scene_file, out, save_shapes, quiet):
         raise InputError(f"--save-shapes = {save_shapes}: must be >= 0")
     out = Path(out) if out else Path(scene_file).with_suffix(".nc")
     check_writable(out)
-    bar = tqdm(total=int(round(scene.time.t_end / scene.time.dt)), unit="step", disable=quiet, leave=False)
+    bar = tqdm(total=int(round(scene.time.longest / scene.time.dt)), unit="step", disable=quiet, leave=False)
 
     def progress(k, n):
         bar.update(k - bar.n)
@@ -109,7 +109,7 @@ def classify(paths, method, transient, steady_tolerance, no_store):
     for path in map(Path, paths):
         if path.is_dir():
             if no_store:
-                _echo_phase(_phase(path, method=method, **options))
+                _echo_phase(*_phase(path, method=method, **options))
             else:
                 _write_phase(path, method=method, **options)
                 click.echo(f"{path / 'phase.nc'}: re-classified")
@@ -130,7 +130,8 @@ def classify(paths, method, transient, steady_tolerance, no_store):
 
 
 def _phase(folder, **classifier_options):
-    """The phase dataset of a sweep folder, classified now (nothing written)."""
+    """The phase dataset of a sweep folder and its refinement points (None without a
+    bisection), classified now (nothing written)."""
     from bemsweep.sweep import SweepStore, build_phase, load_sweep
 
     store = SweepStore(folder)
@@ -142,19 +143,22 @@ def _phase(folder, **classifier_options):
 def _write_phase(folder, **classifier_options):
     from bemsweep.trajectory import write_dataset
 
-    ds = _phase(folder, **classifier_options)
-    write_dataset(ds, Path(folder) / "phase.nc")
+    ds, refinement = _phase(folder, **classifier_options)
+    write_dataset(ds, Path(folder) / "phase.nc", {} if refinement is None else {"refinement": refinement})
     return ds
 
 
-def _echo_phase(ds):
-    """One line per grid point: its axis values, regime, period and reason."""
+def _echo_phase(ds, refinement=None):
+    """One line per grid point, then per refinement point: its axis values, regime,
+    period and reason."""
     from bemsweep.classify import REGIMES
 
     dims = list(ds["regime"].dims)
     click.echo("  ".join(f"{d:>16}" for d in dims) + f"  {'regime':<13} {'period':>8}  reason")
-    for idx in np.ndindex(ds["regime"].shape):
-        point = ds.isel(dict(zip(dims, idx)))
+    points = [ds.isel(dict(zip(dims, idx))) for idx in np.ndindex(ds["regime"].shape)]
+    if refinement is not None:
+        points += [refinement.isel(points=i) for i in range(refinement.sizes["points"])]
+    for point in points:
         coords = "  ".join(f"{point[d].item()!s:>16}" for d in dims)
         click.echo(f"{coords}  {REGIMES[int(point['regime'])]:<13} {float(point['period']):8.4g}  "
                    f"{point['reason'].item()}")
@@ -183,13 +187,16 @@ def run(config_file, out, jobs, scheduler, retry_failed, update, quiet, dry_run)
     config = load_sweep(config_file)
     if dry_run:
         from bemsweep.sweep.cost import estimate
-        from bemsweep.sweep.runner import pending_points
+        from bemsweep.sweep.runner import plan
 
         jobs = jobs or os.cpu_count() or 1
-        todo = pending_points(config, SweepStore(out), retry_failed)
-        est = estimate(config, todo, jobs)
-        click.echo(f"grid points: {est.points}, distinct: {len({p for p, _ in todo}) if todo else 0} to run "
-                   f"(the rest done or identical)")
+        todo, refinement = plan(config, SweepStore(out), retry_failed)
+        est = estimate(config, todo, jobs, refinement)
+        click.echo(f"grid points: {est.points}, distinct: {est.pending} to run (the rest done or identical)")
+        if config.transition:
+            click.echo(f"refinement along {config.transition.axis}: about {est.refinement} runs "
+                       f"in {max(map(len, refinement), default=0)} rounds (one change per line assumed until "
+                       "the grid is done)")
         for (level, elements, eorder, wall), sec in est.seconds_per_point.items():
             click.echo(f"  level {level} {elements}{', wall' if wall else ''}"
                        f"{f', elastic order {eorder}' if eorder else ', rigid'}: {sec:.1f} s per point")
@@ -205,22 +212,27 @@ def run(config_file, out, jobs, scheduler, retry_failed, update, quiet, dry_run)
                + (" (an unexpected exception, see the reason in phase.nc; the next run retries them)"
                   if errors else ""))
     click.echo(f"records: {store.runs}/  phase: {store.root / 'phase.nc'}")
-    if "transition_aspect_ratio" in ds:
-        tr = ds["transition_aspect_ratio"]
-        click.echo("transition aspect ratio: " + ", ".join(
-            f"{float(v):.3f}" if np.isfinite(v) else "none" for v in np.atleast_1d(tr.values).ravel()))
+    for name in [v for v in ds.data_vars if v.startswith("transition_") and "bounds" in ds[v].attrs]:
+        lo, hi = (np.atleast_1d(ds[f"{name}_bounds"].values[..., i]).ravel() for i in (0, 1))
+        click.echo(f"{name.replace('_', ' ', 1).replace('_', ' ')}: " + ", ".join(
+            f"{0.5 * (a + b):.4g} [{a:.4g}, {b:.4g}]" if np.isfinite(a) else "none" for a, b in zip(lo, hi)))
 
 
 @cli.command()
-@click.argument("phase_file", type=click.Path(exists=True, dir_okay=False))
-@click.option("--output", "-o", type=click.Path(dir_okay=False), default="phase.png", show_default=True)
-def plot(phase_file, output):
-    """Plot the regime map of a phase dataset with the transition curve."""
-    from bemsweep.plotting import plot_phase
-    from bemsweep.trajectory import read_dataset
+@click.argument("file", type=click.Path(exists=True, dir_okay=False))
+@click.option("--output", "-o", type=click.Path(dir_okay=False), default=None,
+              help="image, PNG or PDF  [default: phase.png; none if --animate is given without -o]")
+@click.option("--animate", type=click.Path(dir_okay=False), default=None,
+              help="GIF of the outline over time (a trajectory only)")
+def plot(file, output, animate):
+    """Plot FILE: a phase dataset (the regime map with the located transition and its
+    bracket) or a trajectory (theta, D and the gap over time, the outline in the x-z plane)."""
+    from bemsweep.plotting import plot_file
 
-    plot_phase(read_dataset(phase_file), output)
-    click.echo(output)
+    if output is None and animate is None:
+        output = "phase.png"
+    for path in plot_file(file, output, animate):
+        click.echo(path)
 
 
 @cli.command()

@@ -27,7 +27,9 @@ from functools import cached_property
 import numpy as np
 
 import scipy.linalg as sla
+import xarray as xr
 
+from bemsweep.classify import classify_regime, decision
 from bemsweep.deformation import DeformationModel
 from bemsweep.elastic import elastic_compliance
 from bemsweep.errors import InputError, MeshError
@@ -430,7 +432,8 @@ def simulate(scene, progress=None, save_shapes=0):
     ts = scene.time
     state = model.initial_state()
     step = model.scheme
-    n_steps = int(round(ts.t_end / ts.dt))
+    n_steps = int(round(ts.longest / ts.dt))
+    watch = RegimeWatch(scene) if ts.stop_when_decided else None
     rec = Record.empty()
     shapes = []
     previous = None
@@ -493,7 +496,12 @@ def simulate(scene, progress=None, save_shapes=0):
                 shapes.append((state.time, mesh.nodes.copy()))
         if progress is not None:
             progress(k, n_steps)
+        if watch and (verdict := watch(k, rec)):
+            reason = f"stopped at t = {state.time:.4g}: regime decided ({verdict})"
+            break
         if k == n_steps:
+            if watch:
+                reason = f"ran to time.t_max = {ts.longest:g} with the regime undecided"
             break
         try:
             new_state, imbalance = step(model, state, rates, ts.dt, previous)
@@ -513,6 +521,27 @@ def simulate(scene, progress=None, save_shapes=0):
             status, reason = "failed", f"t = {state.time + ts.dt:.4g}: {exc}{_strain_note(model, rec)}"
             break
     return rec, status, reason, shapes
+
+
+#: how often (1/gammadot) a run that stops once decided asks the classifier
+DECISION_INTERVAL = 1.0
+
+
+class RegimeWatch:
+    """time.stop_when_decided: every DECISION_INTERVAL the classifier judges the run so far
+    (the same judgement as on the saved trajectory), and the run ends once that decides."""
+
+    def __init__(self, scene):
+        self.every = max(1, int(round(DECISION_INTERVAL / scene.time.dt)))
+
+    def __call__(self, k, rec):
+        """Why the regime is decided at step ``k`` ("" while it is not)."""
+        if k == 0 or k % self.every or len(rec.time) < 2:
+            return ""
+        t = np.array(rec.time)
+        so_far = xr.Dataset({"inclination": ("time", np.array(rec.inclination)),
+                             "taylor_deformation": ("time", np.array(rec.taylor_deformation))}, coords={"time": t})
+        return decision(classify_regime(so_far), t[-1] - t[0])
 
 
 def _strain_note(model, rec):

@@ -1,20 +1,75 @@
-"""The regime map over Ca and aspect ratio, with the transition curve."""
+"""Plots of the outputs: the regime map of a phase dataset with the located transition, and
+a trajectory's inclination, deformation, gap and outline in the shear plane (a still or a GIF)."""
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
+import xarray as xr  # noqa: E402
+from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
 from bemsweep.classify import REGIMES  # noqa: E402
-from bemsweep.errors import InputError  # noqa: E402
+from bemsweep.errors import EnvironmentFault, InputError, os_faults  # noqa: E402
 
-COLOURS = {"unclassified": "#d9d9d9", "tank_treading": "#4daf4a", "tumbling": "#377eb8", "trembling": "#e41a1c"}
+# a warm grey for unclassified: anti-aliased black text makes neutral greys, not this one
+COLOURS = {"unclassified": "#a6937c", "tank_treading": "#4daf4a", "tumbling": "#377eb8", "trembling": "#e41a1c"}
+MARKERS = {"unclassified": "X", "tank_treading": "o", "tumbling": "s", "trembling": "^"}
+BACKGROUND_ALPHA = 0.25  # the filled cells only hint at the regions; the markers are the data
+LINESTYLES = ("-", "--", ":", "-.")
+LABELS = {"aspect_ratio": "aspect ratio r = minor/major axis",
+          "capillary_number": "capillary number Ca = μγ̇/G",
+          "height": "centroid height h above the wall"}
+DPI = 150
 
 
-LABELS = {"aspect_ratio": "aspect ratio r = minor/major axis (1)",
-          "capillary_number": "capillary number Ca = μγ̇/G (1)"}
+def plot_file(path, output, animate=None):
+    """Plot the phase dataset or trajectory in ``path``: the still to ``output`` (if given),
+    a trajectory's animation to ``animate`` (if given).  Returns the paths written."""
+    try:
+        from bemsweep.trajectory import read_dataset
+
+        ds = read_dataset(path)
+    except PermissionError as exc:
+        raise EnvironmentFault(f"cannot read {path}: {exc.strerror}") from None
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: not a readable NetCDF file ({exc})") from None
+    written = []
+    if "time" in ds.dims and "inclination" in ds:
+        if output:
+            written.append(plot_trajectory(ds, output))
+        if animate:
+            written.append(animate_trajectory(ds, animate))
+        return written
+    if "regime" in ds:
+        if animate:
+            raise InputError(f"--animate: {path} is a phase dataset; only a trajectory can be animated")
+        return [plot_phase(ds, output, refinement=_refinement(path))] if output else []
+    raise InputError(f"{path}: neither a phase dataset (no 'regime') nor a trajectory (no 'time' and 'inclination')")
+
+
+def _refinement(path):
+    """The optional "refinement" group of a phase file, or None where it is absent."""
+    try:
+        with xr.open_dataset(path, group="refinement", engine="netcdf4") as ref:
+            return ref.load()
+    except (OSError, KeyError):
+        return None
+
+
+def _save(fig, out):
+    with os_faults(f"cannot write {out}"):
+        fig.savefig(out, dpi=DPI)
+    plt.close(fig)
+    return out
+
+
+# ---- the phase map -------------------------------------------------------------------------
+
+def plot_phase(ds, out, refinement=None):
+    """Write the regime map of a phase dataset to ``out`` (PNG or PDF)."""
+    fig, _ = _phase_figure(ds, refinement)
+    return _save(fig, out)
 
 
 def _pick_axes(dims):
@@ -26,57 +81,281 @@ def _pick_axes(dims):
     return x, y
 
 
-def _label(ds, name):
-    if name in LABELS:
-        return LABELS[name]
+def _units(ds, name):
     units = ds[name].attrs.get("units")
-    return ds[name].attrs.get("sweep_key", name) + (f" ({units})" if units else "")
+    return f" ({units})" if units else ""
 
 
-def plot_phase(ds, out):
-    """Write the regime map of a phase dataset to ``out`` (PNG or PDF): aspect ratio
-    across, Ca up where they are swept, any further axes at their first value."""
-    reg = ds["regime"]
-    if not reg.dims:
+def _label(ds, name):
+    return LABELS.get(name, ds[name].attrs.get("sweep_key", name)) + _units(ds, name)
+
+
+def _value(ds, name, v):
+    units = ds[name].attrs.get("units", "")
+    return f"{name} = {float(v):g}" + (f" {units}" if units not in ("", "1") else "")
+
+
+def _phase_figure(ds, refinement=None):
+    """The regime map: grid points as markers by regime over lightly filled cells, the located
+    transition(s) with their brackets as error bars; aspect ratio across and Ca up where
+    swept, further axes at their first value (one transition line per value of a single
+    short extra axis)."""
+    if not ds["regime"].dims:
         raise InputError("plot: the phase dataset has no sweep axis")
-    x, y = _pick_axes(reg.dims)
-    others = [d for d in reg.dims if d not in (x, y)]
-    reg = reg.isel({d: 0 for d in others})
+    x, y = _pick_axes(ds["regime"].dims)
+    ds = ds.sortby([d for d in (x, y) if d])  # cell edges need increasing coordinates
+    others = [d for d in ds["regime"].dims if d not in (x, y)]
+    reg = ds["regime"].isel({d: 0 for d in others})
     xs = ds[x].values.astype(float)
-    if y is None:
-        ys, grid = np.array([0.0]), reg.values[None, :]
-    else:
-        ys, grid = ds[y].values.astype(float), reg.transpose(y, x).values
-    cmap = ListedColormap([COLOURS[r] for r in REGIMES])
-    norm = BoundaryNorm(np.arange(len(REGIMES) + 1) - 0.5, cmap.N)
-    fig, ax = plt.subplots(figsize=(6.4, 4.6), constrained_layout=True)
-    ax.pcolormesh(_edges(xs), _edges(ys), grid, cmap=cmap, norm=norm, shading="flat")
-    handles = [plt.Rectangle((0, 0), 1, 1, color=COLOURS[r]) for r in REGIMES]
-    labels = [r.replace("_", "-") for r in REGIMES]
-    if "transition_aspect_ratio" in ds and y is not None and x == "aspect_ratio":
-        tr = ds["transition_aspect_ratio"]
-        tr = tr.isel({d: 0 for d in others if d in tr.dims})
-        (line,) = ax.plot(tr.values, ys, "k-o", lw=2, ms=4)
-        handles.append(line)
-        labels.append("tumbling → trembling")
-    ax.legend(handles, labels, loc="upper left", fontsize=8, framealpha=0.9)
+    ys = ds[y].values.astype(float) if y else np.zeros(1)
+    grid = reg.transpose(y, x).values if y else reg.values[None, :]
+    fig, ax = plt.subplots(figsize=(7.6, 4.6), constrained_layout=True)
+    logx, logy = _log_spaced(xs), _log_spaced(ys)
+    rgb = [COLOURS[r] for r in REGIMES]
+    ax.pcolormesh(_edges(xs, logx), _edges(ys, logy), grid, shading="flat", alpha=BACKGROUND_ALPHA,
+                  cmap=matplotlib.colors.ListedColormap(rgb), vmin=-0.5, vmax=len(REGIMES) - 0.5)
+    gx, gy = np.meshgrid(xs, ys)
+    ref = _refinement_points(refinement, ds, x, y, others)
+    present = set(np.unique(grid)) | (set(np.unique(ref[2])) if ref else set())
+    for code, name in enumerate(REGIMES):  # the legend names only the regimes drawn
+        sel = grid == code
+        ax.plot(gx[sel], gy[sel], ls="none", marker=MARKERS[name], color=COLOURS[name], mec="k", mew=0.5, ms=7,
+                label=name.replace("_", "-") if code in present else "_nolegend_")
+    if ref:
+        rx, ry, rr = ref
+        for code, name in enumerate(REGIMES):
+            sel = rr == code
+            ax.plot(rx[sel], ry[sel], ls="none", marker=MARKERS[name], color=COLOURS[name], mec="k", mew=0.3,
+                    ms=3.5, gid="refinement")
+        ax.plot([], [], ls="none", marker="o", color="0.4", ms=3.5, label="refinement runs (small)")
+    # one transition line per value of a single short extra axis; else only its first value
+    steps = range(ds.sizes[others[0]]) if len(others) == 1 and ds.sizes[others[0]] <= len(LINESTYLES) else [0]
+    for axis in (x, y):
+        name = f"transition_{axis}"
+        if not axis or name not in ds:
+            continue
+        for k in steps:
+            at = {d: (k if d == others[0] else 0) for d in others} if others else {}
+            _transition(ax, ds, name, axis == x, xs if axis == y else ys, at, LINESTYLES[k],
+                        _value(ds, others[0], ds[others[0]].values[k]) if len(steps) > 1 else None)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0, fontsize=8)
     ax.set_xlabel(_label(ds, x))
-    if y is not None:
+    if logx:
+        ax.set_xscale("log")
+    if y:
         ax.set_ylabel(_label(ds, y))
+        if logy:
+            ax.set_yscale("log")
     else:
         ax.set_yticks([])
     title = "regime map"
     if others:
-        title += " at " + ", ".join(f"{d} = {ds[d].values[0]}" for d in others)
-    ax.set_title(title)
-    fig.savefig(out, dpi=150)
-    plt.close(fig)
+        title += " at " + ", ".join(_value(ds, d, ds[d].values[0]) for d in others)
+        if len(steps) > 1:
+            title += f";\ntransition at each {others[0]}"
+    ax.set_title(title, fontsize=10)
+    return fig, ax
+
+
+def _refinement_points(ref, ds, x, y, others):
+    """The refinement runs in the plotted slice (first value of the other axes) as
+    (x, y, regime) arrays, or None."""
+    if ref is None or x not in ref or "regime" not in ref:
+        return None
+    keep = np.ones(ref["regime"].shape, bool)
+    for d in others:
+        if d in ref:
+            keep &= np.isclose(ref[d].values.astype(float), float(ds[d].values[0]))
+    rx = ref[x].values.astype(float)[keep]
+    ry = ref[y].values.astype(float)[keep] if y and y in ref else np.zeros(keep.sum())
+    return rx, ry, ref["regime"].values[keep]
+
+
+def _transition(ax, ds, name, along_x, across, at, ls, suffix):
+    """One transition line with its bracket (``<name>_bounds``, if any) as error bars."""
+    tr = ds[name]
+    tr = tr.isel({d: i for d, i in at.items() if d in tr.dims})
+    value = np.broadcast_to(tr.values.astype(float), across.shape)
+    err = None
+    bounds = tr.attrs.get("bounds", f"{name}_bounds")
+    if bounds in ds:
+        b = ds[bounds].isel({d: i for d, i in at.items() if d in ds[bounds].dims}).values.astype(float)
+        b = np.broadcast_to(b, across.shape + (2,))
+        err = np.clip(np.stack([value - b[..., 0], b[..., 1] - value]), 0, None)  # NaN stays NaN
+    label = f"transition in {name[len('transition_'):].replace('_', ' ')}"
+    label += (" ± bracket" if err is not None else "") + (f", {suffix}" if suffix else "")
+    px, py = (value, across) if along_x else (across, value)
+    ax.errorbar(px, py, xerr=err if along_x else None, yerr=None if along_x else err, color="k", ls=ls, lw=1.6,
+                marker="o", ms=3.5, capsize=3, elinewidth=1, label=label)
+
+
+def _log_spaced(v):
+    """Whether sweep values look geometric (a decade or more, steadier ratios than steps)."""
+    v = np.sort(v)
+    if len(v) < 3 or v[0] <= 0 or v[-1] / v[0] < 10:
+        return False
+    lin, log = np.diff(v), np.diff(np.log(v))
+    return np.std(log) / np.mean(log) < np.std(lin) / np.mean(lin)
+
+
+def _edges(v, log=False):
+    """Cell edges around grid values (midpoints, half a step beyond the ends)."""
+    if log:
+        return np.exp(_edges(np.log(v)))
+    if len(v) == 1:
+        half = 0.05 * max(abs(v[0]), 1e-3)
+        return np.array([v[0] - half, v[0] + half])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+
+# ---- trajectories --------------------------------------------------------------------------
+
+def _xz(da):
+    """The x and z components of a (..., component) array."""
+    if "component" in da.coords and da["component"].dtype.kind in "US":
+        return da.sel(component="x").values, da.sel(component="z").values
+    return da.isel(component=0).values, da.isel(component=2).values
+
+
+def _has_wall(ds):
+    return "gap" in ds and bool(np.isfinite(ds["gap"].values).any())
+
+
+def _uses_nodes(ds):
+    return "nodes" in ds and ds.sizes.get("shape_time", 0) > 0
+
+
+def _ellipse(D, theta, n=100):
+    """The shear-plane section of equal area π (the equal-volume sphere's) with axes ratio
+    L/B = (1 + D)/(1 - D), its major axis at theta (degree) from +x toward +z."""
+    L = np.sqrt((1 + D) / (1 - D))
+    phi = np.linspace(0, 2 * np.pi, n)
+    a, b, th = L * np.cos(phi), np.sin(phi) / L, np.radians(theta)
+    return a * np.cos(th) - b * np.sin(th), a * np.sin(th) + b * np.cos(th)
+
+
+def _outlines(ds, count):
+    """Up to ``count`` outlines (t, x - x_c, z) spread evenly over the run: the convex hull of
+    the saved mesh nodes projected on x-z, else the equivalent ellipse from D and theta.  x is
+    taken from the centroid so that the drift along the flow does not stretch the view."""
+    from scipy.spatial import ConvexHull
+
+    nodes = _uses_nodes(ds)
+    t = ds["time"].values.astype(float)
+    times = ds["shape_time"].values.astype(float) if nodes else t
+    picks = np.linspace(t[0], t[-1], count)
+    idx = np.unique([np.argmin(np.abs(times - p)) for p in picks])
+    cx, cz = _xz(ds["centroid"])
+    out = []
+    for i in idx:
+        xc, zc = np.interp(times[i], t, cx), np.interp(times[i], t, cz)
+        if nodes:
+            px, pz = _xz(ds["nodes"].isel(shape_time=i))
+            p = np.column_stack([px, pz])
+            v = p[ConvexHull(p).vertices]
+            x, z = np.append(v[:, 0], v[0, 0]) - xc, np.append(v[:, 1], v[0, 1])
+        else:
+            D, theta = ds["taylor_deformation"].values[i], ds["inclination"].values[i]
+            if not (np.isfinite(D) and np.isfinite(theta) and 0 <= D < 1):
+                continue
+            x, z = _ellipse(D, theta)
+            z = z + zc
+        if np.isfinite(zc):
+            out.append((times[i], x, z))
     return out
 
 
-def _edges(v):
-    """Cell edges around grid values (midpoints, half a step beyond the ends)."""
-    if len(v) == 1:
-        return np.array([v[0] - 0.5 * max(abs(v[0]), 1e-3) * 0.1, v[0] + 0.5 * max(abs(v[0]), 1e-3) * 0.1])
-    mid = 0.5 * (v[1:] + v[:-1])
-    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+def _outline_title(ds):
+    return ("convex hull of the mesh nodes" if _uses_nodes(ds) else "equivalent ellipse from D and θ") + \
+        " in the shear plane"
+
+
+def _shape_axes(ax, ds, shapes):
+    """Equal-aspect x-z axes around ``shapes``, with the wall z = 0 drawn where there is one."""
+    xs = np.concatenate([s[1] for s in shapes]) if shapes else np.array([-1.0, 1.0])
+    zs = np.concatenate([s[2] for s in shapes]) if shapes else np.array([-1.0, 1.0])
+    wall = _has_wall(ds)
+    pad = 0.2 * max(np.ptp(zs), 1.0)  # from the height only: a strip of outlines is wide
+    lo = min(zs.min(), 0.0) - pad if wall else zs.min() - pad
+    ax.set_xlim(xs.min() - pad, xs.max() + pad)
+    ax.set_ylim(lo, zs.max() + pad)
+    if wall:
+        ax.axhspan(lo, 0, color="0.85", zorder=0)
+        ax.axhline(0, color="k", lw=1.5, label="wall z = 0")
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x − x_c (a)")
+    ax.set_ylabel("z (a)")
+
+
+def _check_trajectory(ds):
+    if ds.sizes["time"] == 0:
+        raise InputError("plot: the trajectory has no time steps")
+
+
+def plot_trajectory(ds, out):
+    """Write a trajectory's θ(t), D(t), gap(t) (where there is a wall) and its outline at a
+    few times to ``out`` (PNG or PDF)."""
+    fig, _ = _trajectory_figure(ds)
+    return _save(fig, out)
+
+
+def _trajectory_figure(ds, count=5):
+    """Time series in a row on top; below, the outlines side by side in time order (overlaid,
+    a tumbling particle's outlines one period apart would hide each other)."""
+    _check_trajectory(ds)
+    t = ds["time"].values
+    series = [("inclination", "inclination θ (degree)"), ("taylor_deformation", "Taylor deformation D (1)")]
+    if _has_wall(ds):
+        series.append(("gap", "gap above the wall (a)"))
+    names = [s for s, _ in series]
+    fig, axes = plt.subplot_mosaic([names, ["shape"] * len(names)], figsize=(11, 6.6), constrained_layout=True,
+                                   height_ratios=[1, 1.3])
+    shapes = _outlines(ds, count)
+    colours = plt.cm.viridis(np.linspace(0, 0.85, max(len(shapes), 1)))
+    for name, label in series:
+        ax = axes[name]
+        ax.plot(t, ds[name].values, color="k", lw=1.2)
+        for (ts, _, _), c in zip(shapes, colours):  # where the outlines below were taken
+            ax.axvline(ts, color=c, lw=0.8, alpha=0.8)
+        ax.set_ylabel(label, fontsize=9)
+        ax.set_xlabel("time t (1/γ̇)", fontsize=9)
+    ax = axes["shape"]
+    step = 1.3 * max([np.ptp(x) for _, x, _ in shapes] + [2.0])
+    strip = [(ts, x + k * step, z) for k, (ts, x, z) in enumerate(shapes)]
+    _shape_axes(ax, ds, strip)
+    for (ts, x, z), c in zip(strip, colours):
+        ax.plot(x, z, color=c, lw=1.5, label=f"t = {ts:.3g}")
+    ax.set_xticks(step * np.arange(len(shapes)), [f"{ts:.3g}" for ts, _, _ in shapes])
+    ax.set_xlabel("outline at time t (1/γ̇), side by side, each about its centroid; lengths in a as on z")
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    ax.set_title(_outline_title(ds), fontsize=10)
+    ca, regime = ds.attrs.get("capillary_number"), ds.attrs.get("classification_regime")
+    fig.suptitle("trajectory" + (f", Ca = {float(ca):g}" if isinstance(ca, (int, float, np.number)) else "")
+                 + (f", classified {regime}" if regime else ""), fontsize=11)
+    return fig, axes
+
+
+def animate_trajectory(ds, out, max_frames=120, fps=15):
+    """Write the outline over time as a GIF (Pillow): at most ``max_frames`` frames, evenly
+    subsampled from the saved shapes, or from the time steps for the equivalent ellipse."""
+    _check_trajectory(ds)
+    shapes = _outlines(ds, max_frames)
+    if not shapes:
+        raise InputError("--animate: the trajectory has no finite outline to draw")
+    fig, ax = plt.subplots(figsize=(5, 4), constrained_layout=True)
+    _shape_axes(ax, ds, shapes)
+    (line,) = ax.plot([], [], color="C0", lw=2)
+    what = _outline_title(ds)
+
+    def frame(k):
+        ts, x, z = shapes[k]
+        line.set_data(x, z)
+        ax.set_title(f"t = {ts:.3g} (1/γ̇)\n{what}", fontsize=9)
+        return (line,)
+
+    anim = FuncAnimation(fig, frame, frames=len(shapes), blit=False)
+    with os_faults(f"cannot write {out}"):
+        anim.save(out, writer=PillowWriter(fps=fps), dpi=80)
+    plt.close(fig)
+    return out

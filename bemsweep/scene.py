@@ -139,6 +139,8 @@ class MeshSettings:
 class TimeSettings:
     t_end: float = 60.0
     dt: float = 0.02
+    stop_when_decided: bool = False  # end once the regime is decided (bemsweep.classify.decision) ...
+    t_max: float | None = None  # ... and go on past t_end to this while undecided (None: t_end)
     scheme: str | None = None  # None: ros2 with effects.deformation_velocity, else ab2 (Scene.time_scheme)
     fixed_point_iterations: int = 0  # 0: the paper's lagged shape update (iterated only past contraction_limit)
     fixed_point_tolerance: float = 1e-6
@@ -149,15 +151,30 @@ class TimeSettings:
     # compressible particle changes volume physically, by (1 - 2 nu) / E int X.t dS to first order)
     record_every: int = 1
 
+    @property
+    def longest(self):
+        """The longest the run may go: t_max when it stops once decided, else t_end."""
+        return self.t_max if self.stop_when_decided and self.t_max is not None else self.t_end
+
     def check(self):
         from bemsweep.timesteppers import SCHEMES
 
         _number("time.t_end", self.t_end, 0.0, 1e6)
         _number("time.dt", self.dt, 0.0, 10.0, lo_open=True)
-        steps = self.t_end / self.dt  # (inf where it overflows)
+        _boolean("time.stop_when_decided", self.stop_when_decided)
+        if self.t_max is not None:
+            _number("time.t_max", self.t_max, 0.0, 1e6)
+            if self.t_max < self.t_end:
+                raise InputError(f"time.t_max = {self.t_max!r}: must be >= time.t_end = {self.t_end!r} (the run "
+                                 "goes past t_end to t_max while its regime is undecided)")
+            if not self.stop_when_decided:
+                raise InputError("time.t_max: only with time.stop_when_decided = true (a run that ends once its "
+                                 "regime is decided, else at t_max); without it every run lasts time.t_end")
+        end = "time.t_max" if self.longest != self.t_end else "time.t_end"
+        steps = self.longest / self.dt  # (inf where it overflows)
         if steps > MAX_STEPS:
-            raise InputError(f"time.t_end / time.dt = {self.t_end!r} / {self.dt!r} = {steps:.3g} steps: at most "
-                             f"{MAX_STEPS:.0e} (raise time.dt or lower time.t_end)")
+            raise InputError(f"{end} / time.dt = {self.longest!r} / {self.dt!r} = {steps:.3g} steps: at most "
+                             f"{MAX_STEPS:.0e} (raise time.dt or lower {end})")
         if self.scheme is not None:
             _choice("time.scheme", self.scheme, tuple(SCHEMES))
         _number("time.fixed_point_iterations", self.fixed_point_iterations, 0, 100, integer=True)
@@ -173,10 +190,10 @@ class TimeSettings:
 SHAPE_UPDATE_KEYS = ("fixed_point_iterations", "fixed_point_tolerance", "contraction_limit", "contraction_gap",
                      "contraction_every")
 
-#: scene keys added after point ids were first stored -> their default: a point that
-#: leaves one at its default keeps the id it had before the key existed (a new key with a
-#: default goes here, with the default it was introduced with; never change an entry)
-KEYS_ADDED_LATER = {}
+#: scene keys added after point ids were first stored -> the value that gives the results
+#: from before the key existed: a point at that value keeps the id it had then (a new key
+#: goes here; never change an entry)
+KEYS_ADDED_LATER = {"time.stop_when_decided": False}
 
 
 @dataclass(frozen=True)
@@ -235,7 +252,11 @@ class Scene:
         for key, default in KEYS_ADDED_LATER.items():  # at their default, as before they existed
             table, name = key.split(".")
             if d[table].get(name) == default:
-                d[table].pop(name)
+                d[table].pop(name, None)
+        t = d["time"]
+        if self.time.stop_when_decided:  # the run ends when decided or at t_max: t_end is only t_max's default
+            t["t_max"] = self.time.longest
+            del t["t_end"]
         p = d["particle"]
         if self.particle.shape == "sphere":
             p.pop("aspect_ratio"), p.pop("semi_axes"), p.pop("orientation")

@@ -136,15 +136,19 @@ def make_trajectory(record, scene, status, reason="", shapes=()):
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-def write_dataset(ds, path):
-    """Atomic NetCDF write (:func:`atomic_write`)."""
+def write_dataset(ds, path, groups=None):
+    """Atomic NetCDF write (:func:`atomic_write`); ``groups`` (name -> dataset) are written
+    as NetCDF groups of the same file."""
+    groups = groups or {}
 
     def write(tmp):
         try:
             ds.to_netcdf(tmp, engine="netcdf4")
+            for name, group in groups.items():
+                group.to_netcdf(tmp, mode="a", group=name, engine="netcdf4")
         except (OSError, RuntimeError):
             # netCDF reports a failed write() as "NetCDF: HDF error": ask the disk for its reason
-            _check_room(tmp, ds.nbytes + 2**20)
+            _check_room(tmp, ds.nbytes + sum(g.nbytes for g in groups.values()) + 2**20)
             raise
 
     return atomic_write(path, write)
@@ -194,7 +198,7 @@ def _check_room(path, nbytes):
         os.fsync(f.fileno())
 
 
-def read_dataset(path):
-    """Load a file fully into memory (and close it, so it can be replaced)."""
-    with interrupt_deferred(), xr.open_dataset(path, engine="netcdf4") as ds:
+def read_dataset(path, group=None):
+    """Load a file (or one of its groups) fully into memory, and close it so that it can be replaced."""
+    with interrupt_deferred(), xr.open_dataset(path, engine="netcdf4", group=group) as ds:
         return ds.load()

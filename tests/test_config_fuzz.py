@@ -384,7 +384,7 @@ def _fake_simulate(scene, progress=None, save_shapes=0):
 def _fake_run_sweep(config, out, jobs=None, scheduler=None, retry_failed=False, update=False, progress=True):
     store = bemsweep.sweep.SweepStore(out)
     tomllib.loads(store.check(config, update=update))  # the sweep.toml it would write reads back
-    bemsweep.sweep.runner.pending_points(config, store, retry_failed)  # ids and costs of every point
+    bemsweep.sweep.runner.plan(config, store, retry_failed)  # ids and costs of every point
     raise Accepted
 
 

@@ -1,6 +1,5 @@
 """Sweeps: resumable after a real kill, the same on Dask, refusing bad configs early."""
 
-import os
 import signal
 import subprocess
 import sys
@@ -14,6 +13,7 @@ import xarray as xr
 from bemsweep.errors import InputError
 from bemsweep.scene import scene_from_dict
 from bemsweep.sweep import point_id, sweep_from_dict
+from bemsweep.trajectory import read_dataset
 
 RIGID = """
 [particle]
@@ -46,7 +46,7 @@ def records(folder):
 def same_phase(a, b):
     # Regimes, statuses and counts equal exactly; floats to 1e-12: a Dask worker runs its BLAS
     # on one thread (the nanny sets OMP_NUM_THREADS=1), which reorders sums (measured 7.6e-16)
-    a, b = xr.open_dataset(a), xr.open_dataset(b)
+    a, b = read_dataset(a), read_dataset(b)  # (closed: netCDF4 crashes opening a group of an open file)
     assert set(a.data_vars) == set(b.data_vars)
     for name in a.data_vars:
         x, y = a[name].values, b[name].values

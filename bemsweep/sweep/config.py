@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bemsweep.classify import REGIMES
 from bemsweep.errors import InputError
 from bemsweep.scene import TABLES, _name, read_toml, scene_from_dict
 
@@ -28,6 +29,8 @@ MODEL_REVISION = 4
 #: split 1 (ab2's extrapolation sized by the contraction, the fixed point past
 #: time.contraction_limit); full coupling 2 (the corner-traction state at linear density)
 MODEL_REVISIONS = {"split": 1, "full_coupling": 2}
+#: the regimes a transition separates unless ``[sweep.transition] regimes`` says otherwise
+DEFAULT_REGIMES = ("tumbling", "trembling")
 
 
 @dataclass(frozen=True)
@@ -42,9 +45,54 @@ class Axis:
 
 
 @dataclass(frozen=True)
+class TransitionSpec:
+    axis: str  # the dotted sweep key bisected, e.g. "particle.aspect_ratio"
+    tolerance: float = math.inf  # stop at a bracket this wide (inf: the grid's own bracket)
+    regimes: tuple = DEFAULT_REGIMES
+
+    @property
+    def name(self):
+        return self.axis.rsplit(".", 1)[-1]
+
+    def to_dict(self):
+        return {"axis": self.axis, "tolerance": self.tolerance, "regimes": list(self.regimes)}
+
+
+def transition_from_dict(spec, axes):
+    """``[sweep.transition]`` checked against the sweep's axes."""
+    where = "sweep.transition"
+    if not isinstance(spec, dict):
+        raise InputError(f"{where}: must be a table with axis, tolerance and optionally regimes")
+    extra = set(spec) - {"axis", "tolerance", "regimes"}
+    if extra:
+        raise InputError(f"{where}.{_name(sorted(map(str, extra))[0])}: unknown key (allowed: axis, tolerance, regimes)")
+    if "axis" not in spec or "tolerance" not in spec:
+        raise InputError(f"{where}: needs axis (a sweep key) and tolerance (the bracket width to stop at)")
+    keys = [a.key for a in axes]
+    axis = spec["axis"]
+    if axis not in keys:
+        raise InputError(f"{where}.axis = {axis!r}: must be one of the sweep's axes: {', '.join(keys)}")
+    table, name = axis.split(".", 1)
+    declared = next(f.type for f in dataclasses.fields(TABLES[table]) if f.name == name)
+    values = next(a.values for a in axes if a.key == axis)
+    if not (declared is float or float in getattr(declared, "__args__", ())) or len(values) < 2:
+        raise InputError(f"{where}.axis = {axis!r}: must be a real-valued scene key with at least two grid values")
+    tol = spec["tolerance"]
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 < tol < math.inf:
+        raise InputError(f"{where}.tolerance = {tol!r}: must be a number in (0, inf)")
+    regimes = spec.get("regimes", list(DEFAULT_REGIMES))
+    allowed = REGIMES[1:]
+    if (not isinstance(regimes, list) or len(regimes) != 2 or regimes[0] == regimes[1]
+            or any(r not in allowed for r in regimes)):
+        raise InputError(f"{where}.regimes = {regimes!r}: must be two different regimes of {', '.join(allowed)}")
+    return TransitionSpec(axis, float(tol), tuple(regimes))
+
+
+@dataclass(frozen=True)
 class SweepConfig:
     base: dict  # scene tables without [sweep]
     axes: tuple
+    transition: TransitionSpec | None = None  # [sweep.transition]: bisect after the grid
 
     @property
     def shape(self):
@@ -54,10 +102,13 @@ class SweepConfig:
         """(grid index, scene) for every grid point, in C order."""
         for idx in itertools.product(*(range(n) for n in self.shape)):
             dotted = {a.key: a.values[i] for a, i in zip(self.axes, idx)}
-            yield idx, _scene_at(self.base, dotted)
+            yield idx, scene_at(self.base, dotted)
 
     def to_dict(self):
-        return {**self.base, "sweep": {a.key: list(a.values) for a in self.axes}}
+        sweep = {a.key: list(a.values) for a in self.axes}
+        if self.transition:
+            sweep["transition"] = self.transition.to_dict()
+        return {**self.base, "sweep": sweep}
 
     def digest(self):
         return _digest(self.to_dict())
@@ -89,7 +140,8 @@ def point_id(scene):
     return _digest({"scene": scene.identity(), **revisions(scene)})[:16]
 
 
-def _scene_at(base, dotted):
+def scene_at(base, dotted):
+    """The scene of the base tables with dotted keys set (an InputError names the point)."""
     data = {k: dict(v) for k, v in base.items()}
     for key, value in dotted.items():
         table, name = key.split(".", 1)
@@ -159,19 +211,23 @@ def sweep_from_dict(data, source="config"):
     if "sweep" not in data or not isinstance(data["sweep"], dict) or not data["sweep"]:
         raise InputError(f"{source}: needs a [sweep] table with at least one axis")
     base = {k: v for k, v in data.items() if k != "sweep"}
-    for name, table in base.items():  # (each point checks the keys; _scene_at needs tables)
+    sweep = dict(data["sweep"])
+    transition = sweep.pop("transition", None)
+    for name, table in base.items():  # (each point checks the keys; scene_at needs tables)
         if name not in TABLES:
             raise InputError(f"{_name(name)}: unknown table (allowed: sweep, {', '.join(TABLES)})")
         if not isinstance(table, dict):
             raise InputError(f"{name}: must be a table")
-    axes = tuple(_axis(k, v) for k, v in data["sweep"].items())
+    if not sweep:
+        raise InputError(f"{source}: needs a [sweep] table with at least one axis")
+    axes = tuple(_axis(k, v) for k, v in sweep.items())
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
         raise InputError(f"sweep: two axes share the name {names!r}")
     if math.prod(len(a.values) for a in axes) > MAX_POINTS:
         raise InputError(f"sweep: the grid has {' x '.join(str(len(a.values)) for a in axes)} = "
                          f"{math.prod(len(a.values) for a in axes)} points: at most {MAX_POINTS}")
-    config = SweepConfig(base, axes)
+    config = SweepConfig(base, axes, None if transition is None else transition_from_dict(transition, axes))
     from bemsweep.dynamics import ParticleModel
 
     for idx, scene in config.points():  # validate every point before anything runs

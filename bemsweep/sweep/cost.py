@@ -6,6 +6,7 @@ point costs its number of steps times that, plus the one-off build.  Memory per 
 the dense matrices a point holds at once.
 """
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -18,7 +19,8 @@ from bemsweep.operators import element_type
 @dataclass(frozen=True)
 class Estimate:
     points: int
-    pending: int
+    pending: int  # distinct grid points to run
+    refinement: int  # refinement runs expected (the bisection)
     seconds_per_point: dict  # cost class -> seconds
     total_seconds: float  # serial
     wall_seconds: float  # with the jobs
@@ -35,7 +37,7 @@ def relative_cost(scene):
     """A calibration-free ordering key: steps x N^1.4 (the measured step exponent, 80 to
     1280 elements), twice that with a wall; a rigid body in unbounded flow only solves
     (steps x N).  Only the order matters: the runner starts the longest points first."""
-    steps = round(scene.time.t_end / scene.time.dt)
+    steps = round(scene.time.longest / scene.time.dt)  # (at most, with stop_when_decided)
     n = 20 * 4 ** scene.mesh.level  # elements of the icosphere-based mesh
     if not scene.has_wall and not scene.is_elastic:
         return steps * n
@@ -61,7 +63,7 @@ def calibrate(scene, steps=4):
 
     def timed(n):
         t = time.perf_counter()
-        simulate(scene.replace(**{"time.t_end": n * dt}))
+        simulate(scene.replace(**{"time.t_end": n * dt, "time.stop_when_decided": False, "time.t_max": None}))
         return time.perf_counter() - t
 
     timed(1)  # compile / load the caches
@@ -70,19 +72,28 @@ def calibrate(scene, steps=4):
     return per_step, max(one - per_step, 0.0)
 
 
-def estimate(config, pending, jobs):
-    """Estimate the sweep from one calibration per cost class."""
+def estimate(config, pending, jobs, refinement=()):
+    """Estimate the sweep from one calibration per cost class: the grid's ``pending``
+    points spread over the jobs, then the bisection's rounds (``refinement``: a list of
+    runs per line; a round runs one point of every line still open)."""
+    scenes = [s for _, s in pending] + [s for line in refinement for _, s in line]
     classes = {}
-    for _, scene in pending:
+    for scene in scenes:
         classes.setdefault(cost_class(scene), scene)
     rates = {k: calibrate(s) for k, s in classes.items()}
-    per_point, total = {}, 0.0
-    for _, scene in pending:
+    per_point = {}
+
+    def seconds(scene):
         per_step, setup = rates[cost_class(scene)]
-        sec = setup + per_step * round(scene.time.t_end / scene.time.dt)
-        per_point[cost_class(scene)] = sec
-        total += sec
+        per_point[cost_class(scene)] = sec = setup + per_step * round(scene.time.longest / scene.time.dt)
+        return sec
+
+    grid = [seconds(s) for _, s in pending]
+    total, wall = sum(grid), sum(grid) / max(1, min(jobs, len(grid)))
+    for r in range(max(map(len, refinement), default=0)):
+        round_ = [seconds(line[r][1]) for line in refinement if len(line) > r]
+        total += sum(round_)
+        wall += math.ceil(len(round_) / jobs) * max(round_)
     memory = max((memory_per_point(s) for s in classes.values()), default=0.0)
-    n_points = len({p for p, _ in pending}) if pending else 0
-    return Estimate(int(np.prod(config.shape)), n_points, per_point, total, total / max(1, min(jobs, max(n_points, 1))),
+    return Estimate(int(np.prod(config.shape)), len(pending), sum(map(len, refinement)), per_point, total, wall,
                     memory)

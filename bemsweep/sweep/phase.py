@@ -5,14 +5,15 @@ import datetime as _dt
 import numpy as np
 import xarray as xr
 
-from bemsweep.classify import REGIMES, classify_regime
-from bemsweep.sweep.config import point_id
+from bemsweep.classify import REGIMES
+from bemsweep.sweep.config import TransitionSpec, point_id
+from bemsweep.sweep.strategy import Bisection, Results
 from bemsweep.trajectory import toml_dumps, provenance
 
 #: the phase dataset's status codes: "missing" (no record yet), then a record's status
 STATUS = ("missing", "completed", "failed", "error")
 AXIS_UNITS = {"capillary_number": "1", "aspect_ratio": "1", "height": "a", "poisson_ratio": "1",
-              "orientation": "degree", "level": "1", "dt": "1/gammadot", "t_end": "1/gammadot"}
+              "orientation": "degree", "level": "1", "dt": "1/gammadot", "t_end": "1/gammadot", "t_max": "1/gammadot"}
 FIELDS = {
     "period": ("1/gammadot", "time for theta and D to repeat (a tumble: 180 degrees)"),
     "inclination_mean": ("degree", "mean inclination after the transient"),
@@ -24,7 +25,10 @@ FIELDS = {
 
 
 def build_phase(config, store, **classifier_options):
-    """Classify every record and arrange the results on the sweep grid."""
+    """Classify every record and arrange the results on the sweep grid, with the
+    transition along the bisected axis (or, without ``[sweep.transition]``, along the
+    aspect ratio between grid values).  Returns (grid dataset, refinement dataset or None)."""
+    results = Results(store, **classifier_options)
     shape = config.shape
     regime = np.zeros(shape, dtype=np.int8)
     status = np.zeros(shape, dtype=np.int8)
@@ -32,67 +36,122 @@ def build_phase(config, store, **classifier_options):
     reasons = np.full(shape, "", dtype=object)
     strain = np.full(shape, np.nan)
     for idx, scene in config.points():
-        pid = point_id(scene)
-        if store.status(pid) is None:
+        found = _point(results, point_id(scene))
+        if found is None:
             reasons[idx] = "not run"
             continue
-        ds = store.read(pid)
-        run_status = ds.attrs.get("status")
-        status[idx] = STATUS.index(run_status if run_status in STATUS[1:] else "failed")
-        c = classify_regime(ds, **classifier_options)
+        status[idx], c, strain[idx] = found
         regime[idx] = c.regime_code
         for k in FIELDS:
             fields[k][idx] = getattr(c, k)
         reasons[idx] = c.reason
-        strain[idx] = ds.attrs.get("max_strain", np.nan)
     dims = [a.name for a in config.axes]
-    coords = {}
-    for a in config.axes:
-        values = np.array(a.values)
-        coords[a.name] = (a.name, values, {"long_name": a.key, "sweep_key": a.key,
-                                           **({"units": AXIS_UNITS[a.name]} if a.name in AXIS_UNITS else {})})
+    coords = {a.name: _axis_coord(a, a.values) for a in config.axes}
     data = {
-        "regime": (dims, regime, {"long_name": "flow regime", "units": "1",
-                                  "flag_values": np.arange(len(REGIMES), dtype=np.int8),
-                                  "flag_meanings": " ".join(REGIMES)}),
-        "status": (dims, status, {"long_name": "run status", "units": "1",
-                                  "flag_values": np.arange(len(STATUS), dtype=np.int8),
-                                  "flag_meanings": " ".join(STATUS)}),
+        "regime": (dims, regime, REGIME_ATTRS),
+        "status": (dims, status, STATUS_ATTRS),
         "reason": (dims, reasons.astype(str), {"long_name": "why a point is unclassified, failed or an error"}),
     }
     for k, (units, long_name) in FIELDS.items():
         data[k] = (dims, fields[k], {"units": units, "long_name": long_name})
     data["max_strain"] = (dims, strain, {"units": "1", "long_name": "largest element-edge strain of the run"})
     ds = xr.Dataset(data, coords=coords)
-    transition = transition_aspect_ratio(ds)
-    if transition is not None:
-        ds["transition_aspect_ratio"] = transition
-    ds.attrs.update(provenance(config.base, config=toml_dumps(config.to_dict()),
-                               date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-                               classifier_options=repr(classifier_options)))
-    ds.attrs.pop("scene", None)
-    if "capillary_number" in ds.dims:
-        ds.attrs["capillary_number"] = "swept: see the capillary_number coordinate"
-    return ds
+    spec = config.transition or _grid_transition(config)
+    refinement = None
+    if spec is not None:
+        brackets = Bisection(config, spec).locate(results)
+        ds.update(_transition(config, spec, brackets))
+        if config.transition:
+            refinement = _refinement(config, spec, brackets, results)
+    attrs = provenance(config.base, config=toml_dumps(config.to_dict()),
+                       date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                       classifier_options=repr(classifier_options))
+    attrs.pop("scene", None)
+    for part in (ds, refinement):
+        if part is not None:
+            part.attrs.update(attrs)
+            if "capillary_number" in part.dims or "capillary_number" in part:
+                part.attrs["capillary_number"] = "swept: see the capillary_number coordinate"
+    return ds, refinement
 
 
-def transition_aspect_ratio(ds):
-    """Aspect ratio where tumbling gives way to trembling, along every other axis: the
-    midpoint between the largest tumbling and the next (trembling) grid value; NaN where
-    the sweep shows no such change.  None without an aspect_ratio axis."""
-    if "aspect_ratio" not in ds.dims or ds.sizes["aspect_ratio"] < 2:
+REGIME_ATTRS = {"long_name": "flow regime", "units": "1", "flag_values": np.arange(len(REGIMES), dtype=np.int8),
+                "flag_meanings": " ".join(REGIMES)}
+STATUS_ATTRS = {"long_name": "run status", "units": "1", "flag_values": np.arange(len(STATUS), dtype=np.int8),
+                "flag_meanings": " ".join(STATUS)}
+
+
+def _point(results, pid):
+    """(status code, classification, max strain) of a point's record; None without one."""
+    found = results.summary(pid)
+    if found is None:
         return None
-    tumble, tremble = REGIMES.index("tumbling"), REGIMES.index("trembling")
-    reg = ds["regime"].sortby("aspect_ratio")
-    r = reg["aspect_ratio"].values.astype(float)
+    run_status, c, strain = found
+    return STATUS.index(run_status if run_status in STATUS[1:] else "failed"), c, strain
 
-    def along(v):
-        for i in range(len(v) - 1):
-            if v[i] == tumble and v[i + 1] == tremble:
-                return 0.5 * (r[i] + r[i + 1])
-        return np.nan
 
-    out = xr.apply_ufunc(along, reg, input_core_dims=[["aspect_ratio"]], vectorize=True, output_dtypes=[float])
-    out.attrs = {"units": "1", "long_name": "aspect ratio of the tumbling-to-trembling transition "
-                                            "(midpoint of the bracketing grid values)"}
-    return out
+def _axis_coord(axis, values):
+    return (axis.name, np.array(values), {"long_name": axis.key, "sweep_key": axis.key,
+                                          **({"units": AXIS_UNITS[axis.name]} if axis.name in AXIS_UNITS else {})})
+
+
+def _grid_transition(config):
+    """Without ``[sweep.transition]``: the tumbling-to-trembling change along the aspect
+    ratio, between grid values (no refinement)."""
+    axis = next((a for a in config.axes if a.key == "particle.aspect_ratio"), None)
+    return TransitionSpec(axis.key) if axis is not None and len(axis.values) > 1 else None
+
+
+def _transition(config, spec, brackets):
+    """transition_<axis> (the bracket's midpoint) with its CF bounds, refinement runs and
+    why each line stopped, over the other axes."""
+    name = f"transition_{spec.name}"
+    others = [a for a in config.axes if a.key != spec.axis]
+    dims = [a.name for a in others]
+    shape = tuple(len(a.values) for a in others)
+    bounds = np.full(shape + (2,), np.nan)
+    runs = np.zeros(shape, dtype=np.int32)
+    notes = np.full(shape, "", dtype=object)
+    for b in brackets:
+        bounds[b.index] = (b.lower, b.upper)
+        runs[b.index] = len(b.runs)
+        notes[b.index] = b.note
+    how = (f"bisected to within {spec.tolerance:g}" if np.isfinite(spec.tolerance)
+           else "between the bracketing grid values")
+    units = {"units": AXIS_UNITS[spec.name]} if spec.name in AXIS_UNITS else {}
+    what = f"{spec.axis} of the {spec.regimes[0]}-{spec.regimes[1]} transition"
+    coords = {a.name: _axis_coord(a, a.values) for a in others}
+    return xr.Dataset({
+        name: (dims, bounds.mean(axis=-1), {**units, "long_name": f"{what} (midpoint of its bracket, {how})",
+                                            "bounds": f"{name}_bounds"}),
+        f"{name}_bounds": (dims + ["bound"], bounds, {**units, "long_name": f"bracket of the {what}"}),
+        f"{name}_runs": (dims, runs, {"units": "1", "long_name": f"refinement runs along {spec.axis}"}),
+        f"{name}_changes": (dims, np.array([b.changes for b in brackets], dtype=np.int32).reshape(shape),
+                            {"units": "1", "long_name": "neighbouring grid values with the two regimes "
+                                                        "(the first is located)"}),
+        f"{name}_reason": (dims, notes.astype(str), {"long_name": "where the bracket stands"}),
+    }, coords=coords)
+
+
+def _refinement(config, spec, brackets, results):
+    """The refinement points: their coordinates, regime, status and fields (dimension points)."""
+    rows = []
+    for b in brackets:
+        for value, pid in b.runs:
+            rows.append((b.index, value, pid, _point(results, pid)))
+    n = len(rows)
+    others = [a for a in config.axes if a.key != spec.axis]
+    data = {a.name: ("points", np.array([a.values[idx[i]] for idx, *_ in rows] if n else [], dtype=float),
+                     _axis_coord(a, ())[2]) for i, a in enumerate(others)}
+    axis = next(a for a in config.axes if a.key == spec.axis)
+    data[axis.name] = ("points", np.array([v for _, v, *_ in rows], dtype=float), _axis_coord(axis, ())[2])
+    data["point_id"] = ("points", np.array([pid for _, _, pid, _ in rows], dtype=str),
+                        {"long_name": "the point's record: runs/<point_id>.nc"})
+    data["regime"] = ("points", np.array([f[1].regime_code for *_, f in rows], dtype=np.int8), REGIME_ATTRS)
+    data["status"] = ("points", np.array([f[0] for *_, f in rows], dtype=np.int8), STATUS_ATTRS)
+    for k, (units, long_name) in FIELDS.items():
+        data[k] = ("points", np.array([getattr(f[1], k) for *_, f in rows], dtype=float),
+                   {"units": units, "long_name": long_name})
+    data["reason"] = ("points", np.array([f[1].reason for *_, f in rows], dtype=str),
+                      {"long_name": "why a point is unclassified, failed or an error"})
+    return xr.Dataset(data)

@@ -27,6 +27,7 @@ from bemsweep.scene import scene_from_dict
 from bemsweep.sweep.config import point_id
 from bemsweep.sweep.cost import relative_cost
 from bemsweep.sweep.store import SweepStore
+from bemsweep.sweep.strategy import Bisection, Grid, Results
 from bemsweep.trajectory import make_trajectory
 
 #: what a point's record can say (its ``status`` attribute)
@@ -60,31 +61,56 @@ def describe_error(exc):
     return f"{type(exc).__name__}: {exc}{where}"
 
 
-def pending_points(config, store, retry_failed=False):
-    """Points without a usable record: missing, unreadable, an error, or failed (with
-    ``retry_failed``), longest first (the last points to start are then the short ones,
-    which balances the workers).  Grid points with the same identity (an axis the scene
-    ignores) run once."""
-    todo = {}
-    for idx, scene in config.points():
-        pid = point_id(scene)
-        if pid in todo:
-            continue
-        status = store.status(pid)
-        if status in (None, "error") or (status == "failed" and retry_failed):
-            todo[pid] = scene
-    return sorted(todo.items(), key=lambda item: -relative_cost(item[1]))  # stable: ties keep the grid order
+def strategies(config):
+    """The sweep's strategies in order: the grid, then the bisection if asked for."""
+    return [Grid(config)] + ([Bisection(config, config.transition)] if config.transition else [])
+
+
+def by_cost(todo):
+    """Longest first (the last points to start are then the short ones, which balances
+    the workers); stable: ties keep the proposed order."""
+    return sorted(todo, key=lambda item: -relative_cost(item[1]))
+
+
+def plan(config, store, retry_failed=False):
+    """What a run would do now, for an estimate: (grid points to run, expected refinement
+    runs), each a list of (point id or None, scene)."""
+    results = Results(store, rerun=True, retry_failed=retry_failed)
+    refinement = Bisection(config, config.transition).expected_runs(results) if config.transition else []
+    return by_cost(Grid(config).propose(results)), refinement
 
 
 def run_sweep(config, out, jobs=None, scheduler=None, retry_failed=False, update=False, progress=True):
-    """Run every pending point of ``config`` into ``out``; returns the store and counts."""
+    """Run every strategy of ``config`` into ``out`` until none proposes a point; returns
+    the store and counts (a point without a usable record: missing, unreadable, an error,
+    or failed with ``retry_failed``, runs once)."""
     store = SweepStore(out)
     store.check(config, update=update)  # before the lock file is made in a foreign folder
     with ExitStack() as stack:
         client = stack.enter_context(connect(scheduler)) if scheduler else None  # before anything is written
         stack.enter_context(store.lock())
         store.claim(config, update=update)
-        return store, _run_pending(config, store, jobs, client, retry_failed, progress)
+        from tqdm import tqdm
+
+        results = Results(store, rerun=True, retry_failed=retry_failed)
+        counts = dict.fromkeys(STATUSES, 0)
+        with tqdm(total=0, unit="point", disable=not progress, desc="sweep") as bar:
+            for strategy in strategies(config):
+                while todo := strategy.propose(results):
+                    bar.total += len(todo)
+                    bar.refresh()
+                    for pid, ds in run_scenes(by_cost(todo), jobs, client):
+                        store.write(pid, ds)
+                        results.record(pid)
+                        counts[ds.attrs["status"]] += 1
+                        bar.update(1)
+                        bar.set_postfix(failed=counts["failed"], error=counts["error"])
+        done = Grid(config).point_ids()
+        if config.transition:
+            done |= {pid for b in Bisection(config, config.transition).locate(results) for _, pid in b.runs}
+        counts["total"] = len(done)
+        counts["skipped"] = len(done - results.ran)
+        return store, counts
 
 
 def connect(address, timeout=CONNECT_TIMEOUT_S):
@@ -99,29 +125,18 @@ def connect(address, timeout=CONNECT_TIMEOUT_S):
         raise EnvironmentFault(f"--scheduler {address}: cannot reach a Dask scheduler ({exc})") from None
 
 
-def _run_pending(config, store, jobs, client, retry_failed, progress):
-    from tqdm import tqdm
-
-    todo = pending_points(config, store, retry_failed)
-    total = len({point_id(scene) for _, scene in config.points()})
-    counts = {"total": total, "skipped": total - len(todo), **dict.fromkeys(STATUSES, 0)}
-    if not todo:
-        return counts
+def run_scenes(todo, jobs=None, client=None):
+    """Run (point id, scene) pairs locally (``jobs`` processes) or on a Dask ``client``;
+    yields (point id, trajectory dataset) as each finishes.  Ctrl-C or a fault stops the
+    workers at once."""
     jobs = jobs or os.cpu_count() or 1
     threads = max(1, (os.cpu_count() or 1) // jobs)
     results = _dask_results(todo, client, threads) if client else _joblib_results(todo, jobs, threads)
-    # closing: on Ctrl-C or a fault the workers stop now, not at exit
-    with (interrupts_remembered(), closing(results),
-          tqdm(total=len(todo), unit="point", disable=not progress, desc="sweep") as bar):
+    with interrupts_remembered(), closing(results):
         for pid, ds in results:
             if interrupted():  # swallowed inside the point (jobs = 1): its record may be wrong
                 raise KeyboardInterrupt
-            store.write(pid, ds)
-            counts[ds.attrs["status"]] += 1
-            bar.update(1)
-            running = min(jobs if not client else len(todo), len(todo) - bar.n)
-            bar.set_postfix(running=running, failed=counts["failed"], error=counts["error"])
-    return counts
+            yield pid, ds
 
 
 def _joblib_results(todo, jobs, threads):

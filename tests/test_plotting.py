@@ -1,0 +1,241 @@
+"""Plots from small hand-made datasets: phase maps (with and without a located transition's
+bracket and refinement points), trajectory stills and GIFs, and the `plot` command."""
+
+import matplotlib.image as mpimg
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+import xarray as xr
+from matplotlib.colors import to_rgb
+from PIL import Image
+
+from bemsweep.classify import REGIMES
+from bemsweep.cli import main
+from bemsweep.plotting import (COLOURS, DPI, _ellipse, _phase_figure, _trajectory_figure, animate_trajectory,
+                               plot_file, plot_phase, plot_trajectory)
+
+TUMBLE, TREMBLE = REGIMES.index("tumbling"), REGIMES.index("trembling")
+
+
+def _axis(name, values, units, key):
+    return (name, np.asarray(values, float), {"units": units, "sweep_key": key, "long_name": key})
+
+
+def _regime_attrs():
+    return {"flag_values": np.arange(len(REGIMES), dtype=np.int8), "flag_meanings": " ".join(REGIMES)}
+
+
+def phase_dataset(bounds=True, heights=(2.0, 4.0)):
+    """Tumbling below r_t(Ca), trembling above; the transition located along aspect_ratio."""
+    r = np.linspace(0.3, 0.8, 6)
+    ca = np.array([0.01, 0.03, 0.1, 0.3])
+    coords = {"aspect_ratio": _axis("aspect_ratio", r, "1", "particle.aspect_ratio"),
+              "capillary_number": _axis("capillary_number", ca, "1", "flow.capillary_number")}
+    dims = ["aspect_ratio", "capillary_number"]
+    rt = 0.42 + 0.1 * np.arange(4) / 3  # per Ca
+    if heights is not None:
+        coords["height"] = _axis("height", heights, "a", "particle.height")
+        dims.append("height")
+        rt = rt[:, None] + 0.03 * np.arange(len(heights))
+    regime = np.where(r.reshape((-1,) + (1,) * rt.ndim) < rt, TUMBLE, TREMBLE).astype(np.int8)
+    ds = xr.Dataset({"regime": (dims, regime, _regime_attrs()),
+                     "status": (dims, np.ones_like(regime)),
+                     "period": (dims, np.full(regime.shape, 20.0), {"units": "1/gammadot"})}, coords=coords)
+    other = dims[1:]
+    ds["transition_aspect_ratio"] = (other, rt, {"units": "1", "long_name": "aspect ratio of the transition"})
+    if bounds:
+        ds["transition_aspect_ratio"].attrs["bounds"] = "transition_aspect_ratio_bounds"
+        ds["transition_aspect_ratio_bounds"] = (other + ["bound"], np.stack([rt - 0.02, rt + 0.03], axis=-1))
+        ds["transition_aspect_ratio_runs"] = (other, np.full(rt.shape, 3))
+    return ds
+
+
+def refinement_dataset():
+    """Six refinement points near the transition: four at height 2 (plotted), two at 4."""
+    r = np.array([0.41, 0.43, 0.46, 0.5, 0.45, 0.47])
+    return xr.Dataset({"aspect_ratio": ("points", r),
+                       "capillary_number": ("points", np.array([0.01, 0.01, 0.03, 0.1, 0.01, 0.1])),
+                       "height": ("points", np.array([2.0, 2.0, 2.0, 2.0, 4.0, 4.0])),
+                       "regime": ("points", np.array([TUMBLE, TREMBLE, TREMBLE, TUMBLE, TUMBLE, TREMBLE], np.int8)),
+                       "status": ("points", np.ones(6, np.int8)),
+                       "period": ("points", np.full(6, 20.0))})
+
+
+def trajectory(n=201, t_end=20.0, wall=True, shapes_every=0):
+    """A tumbling particle drifting along x above a wall; node clouds of a rotating ellipsoid."""
+    t = np.linspace(0, t_end, n)
+    theta = 18.0 * t  # a 180 degree turn every 10
+    D = 0.2 + 0.05 * np.sin(2 * np.pi * t / 10)
+    zc = 2.5 if wall else 0.0
+    centroid = np.column_stack([(2 * t if wall else 0 * t), 0 * t, np.full(n, zc)])
+    data = {"inclination": ("time", theta, {"units": "degree"}),
+            "taylor_deformation": ("time", D, {"units": "1"}),
+            "gap": ("time", (zc - 1.2 + 0.2 * np.sin(2 * np.pi * t / 10)) if wall else np.full(n, np.nan)),
+            "centroid": (("time", "component"), centroid, {"units": "a"})}
+    coords = {"time": ("time", t, {"units": "1/gammadot"}), "component": ("component", ["x", "y", "z"])}
+    if shapes_every:
+        k = np.arange(0, n, shapes_every)
+        i = np.arange(300) + 0.5  # a Fibonacci sphere, stretched into an ellipsoid
+        polar, azimuth = np.arccos(1 - 2 * i / 300), np.pi * (1 + 5**0.5) * i
+        body = np.column_stack([1.3 * np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth),
+                                0.77 * np.cos(polar)])
+        nodes = []
+        for j in k:
+            c, s = np.cos(np.radians(theta[j])), np.sin(np.radians(theta[j]))
+            rot = np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]])  # +x toward +z by theta
+            nodes.append(body @ rot.T + centroid[j])
+        coords["shape_time"] = ("shape_time", t[k])
+        data["nodes"] = (("shape_time", "node", "component"), np.array(nodes), {"units": "a"})
+    return xr.Dataset(data, coords=coords, attrs={"capillary_number": 0.1})
+
+
+def _png(path, size):
+    assert path.exists() and path.stat().st_size > 10_000
+    img = mpimg.imread(path)
+    assert img.shape[:2] == (round(size[1] * DPI), round(size[0] * DPI))
+    return img[..., :3]
+
+
+def _pixels_of(img, colour, tol=0.012):
+    return int(np.all(np.abs(img - np.array(to_rgb(colour))) < tol, axis=-1).sum())
+
+
+def test_phase_map_with_bracket_refinement_and_one_line_per_height(tmp_path):
+    ds, ref = phase_dataset(), refinement_dataset()
+    p = tmp_path / "phase.nc"
+    ds.to_netcdf(p)
+    ref.to_netcdf(p, mode="a", group="refinement")
+    out = tmp_path / "map.png"
+    assert plot_file(p, out) == [out]
+    img = _png(out, (7.6, 4.6))
+    # a legend handle alone is about 100 pixels; 9 tumbling and 15 trembling markers are more
+    assert _pixels_of(img, COLOURS["tumbling"]) > 500 and _pixels_of(img, COLOURS["trembling"]) > 500
+    for absent in ("tank_treading", "unclassified"):  # neither drawn nor in the legend
+        assert _pixels_of(img, COLOURS[absent]) == 0
+
+    fig, ax = _phase_figure(ds, ref)
+    bars = [c for c in ax.containers if hasattr(c, "has_xerr")]
+    assert len(bars) == 2 and all(c.has_xerr and not c.has_yerr for c in bars)  # a line per height
+    x, _ = bars[0].lines[0].get_data()
+    assert np.allclose(x, ds.transition_aspect_ratio.isel(height=0))
+    refined = sum(len(line.get_xdata()) for line in ax.lines if line.get_gid() == "refinement")
+    assert refined == 4  # only the points at the first height
+    assert ax.get_yscale() == "log" and "(1)" in ax.get_xlabel() and "Ca" in ax.get_ylabel()
+    assert "height = 2 a" in ax.get_title()
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "tumbling" in labels and "tank-treading" not in labels and any("height = 4" in s for s in labels)
+    plt.close(fig)
+
+
+def test_old_phase_dataset_without_bounds_or_refinement(tmp_path):
+    ds = phase_dataset(bounds=False, heights=None)
+    ds["regime"][0, 0] = 0  # one unclassified point
+    p = tmp_path / "old.nc"
+    ds.to_netcdf(p)
+    out = tmp_path / "old.png"
+    plot_file(p, out)
+    img = _png(out, (7.6, 4.6))
+    assert _pixels_of(img, COLOURS["unclassified"]) > 100  # its marker and legend handle
+    fig, ax = _phase_figure(ds)
+    bars = [c for c in ax.containers if hasattr(c, "has_xerr")]
+    assert len(bars) == 1 and not bars[0].has_xerr and not bars[0].has_yerr
+    assert not any(line.get_gid() == "refinement" for line in ax.lines)
+    plt.close(fig)
+
+
+def test_transition_along_y_has_vertical_error_bars(tmp_path):
+    r, h = np.linspace(0.3, 0.8, 5), np.array([1.5, 2.0, 3.0, 4.0])
+    ht = 2.0 + r  # lift-off height
+    regime = np.where(h[None, :] < ht[:, None], TUMBLE, TREMBLE).astype(np.int8)
+    ds = xr.Dataset({"regime": (("aspect_ratio", "height"), regime, _regime_attrs()),
+                     "transition_height": ("aspect_ratio", ht, {"units": "a", "bounds": "transition_height_bounds"}),
+                     "transition_height_bounds": (("aspect_ratio", "bound"), np.stack([ht - 0.2, ht + 0.3], -1))},
+                    coords={"aspect_ratio": _axis("aspect_ratio", r, "1", "particle.aspect_ratio"),
+                            "height": _axis("height", h, "a", "particle.height")})
+    fig, ax = _phase_figure(ds)
+    (bar,) = [c for c in ax.containers if hasattr(c, "has_yerr")]
+    assert bar.has_yerr and not bar.has_xerr and ax.get_ylabel().endswith("(a)")
+    plt.close(fig)
+    assert plot_phase(ds, tmp_path / "h.png").stat().st_size > 10_000
+
+
+def _panels_drawn(img, fig, axes):
+    """Every panel has something non-white inside its frame (away from spines and ticks)."""
+    fig.canvas.draw()
+    h, w = img.shape[:2]
+    for name, ax in axes.items():
+        b = ax.get_position()
+        rows = slice(int((1 - b.y1 + 0.15 * b.height) * h), int((1 - b.y0 - 0.15 * b.height) * h))
+        cols = slice(int((b.x0 + 0.15 * b.width) * w), int((b.x1 - 0.15 * b.width) * w))
+        assert (img[rows, cols].min(axis=-1) < 0.7).sum() > 20, name
+    plt.close(fig)
+
+
+def test_trajectory_with_nodes_and_wall(tmp_path):
+    ds = trajectory(shapes_every=10)
+    p = tmp_path / "traj.nc"
+    ds.to_netcdf(p)
+    out, gif = tmp_path / "traj.png", tmp_path / "traj.gif"
+    assert plot_file(p, out, animate=gif) == [out, gif]
+    img = _png(out, (11, 6.6))
+    fig, axes = _trajectory_figure(ds)
+    assert set(axes) == {"inclination", "taylor_deformation", "gap", "shape"}
+    assert "convex hull" in axes["shape"].get_title()
+    assert "wall z = 0" in [t.get_text() for t in axes["shape"].get_legend().get_texts()]
+    _panels_drawn(img, fig, axes)
+    with Image.open(gif) as im:
+        assert im.n_frames == ds.sizes["shape_time"] and im.size == (400, 320)
+
+
+def test_trajectory_without_nodes_or_wall(tmp_path):
+    ds = trajectory(n=61, wall=False)
+    out = plot_trajectory(ds, tmp_path / "free.png")
+    img = _png(out, (11, 6.6))
+    fig, axes = _trajectory_figure(ds)
+    assert set(axes) == {"inclination", "taylor_deformation", "shape"}  # no wall: no gap panel
+    assert "equivalent ellipse from D and θ" in axes["shape"].get_title()
+    assert axes["shape"].get_legend() is not None and len(axes["shape"].lines) == 5
+    _panels_drawn(img, fig, axes)
+    gif = animate_trajectory(ds, tmp_path / "free.gif", max_frames=12)
+    with Image.open(gif) as im:
+        assert im.n_frames == 12
+        first = np.asarray(im.convert("RGB"))
+        im.seek(6)
+        assert not np.array_equal(first, np.asarray(im.convert("RGB")))  # the outline turns
+
+
+def test_equivalent_ellipse_keeps_the_sphere_section_area():
+    x, z = _ellipse(0.3, 30.0, n=2000)
+    area = 0.5 * abs(np.dot(x, np.roll(z, 1)) - np.dot(z, np.roll(x, 1)))
+    assert area == pytest.approx(np.pi, rel=1e-4)
+    r = np.hypot(x, z)
+    assert r.max() / r.min() == pytest.approx(1.3 / 0.7, rel=1e-4)
+    k = np.argmax(r)
+    assert np.degrees(np.arctan2(z[k], x[k])) % 180 == pytest.approx(30.0, abs=0.2)
+
+
+def test_plot_command(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    phase, traj, other = tmp_path / "phase.nc", tmp_path / "traj.nc", tmp_path / "other.nc"
+    phase_dataset(heights=None).to_netcdf(phase)
+    trajectory(n=11).to_netcdf(traj)  # 11 frames: a quick GIF
+    xr.Dataset({"x": ("n", np.arange(3.0))}).to_netcdf(other)
+
+    main(["plot", str(phase)])  # the default output
+    assert (tmp_path / "phase.png").stat().st_size > 10_000
+    main(["plot", str(traj), "--animate", "t.gif"])  # the GIF alone
+    assert capsys.readouterr().out.split() == ["phase.png", "t.gif"]
+    (tmp_path / "phase.png").unlink()
+    assert (tmp_path / "t.gif").exists() and not (tmp_path / "phase.png").exists()
+    main(["plot", str(traj), "-o", "t.png", "--animate", "t2.gif"])
+    assert (tmp_path / "t.png").exists() and (tmp_path / "t2.gif").exists()
+    capsys.readouterr()
+
+    for args, words in ((["plot", str(phase), "--animate", "p.gif"], ["--animate", "phase dataset"]),
+                        (["plot", str(other)], [str(other), "neither"])):
+        with pytest.raises(SystemExit) as exc:
+            main(args)
+        err = capsys.readouterr().err
+        assert exc.value.code == 2 and err.startswith("bemsweep: error:") and err.count("\n") == 1
+        assert "Traceback" not in err and all(w in err for w in words)
+    assert not (tmp_path / "p.gif").exists()
