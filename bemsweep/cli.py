@@ -202,6 +202,8 @@ def run(config_file, out, jobs, scheduler, retry_failed, update, quiet, dry_run)
                        f"{f', elastic order {eorder}' if eorder else ', rigid'}: {sec:.1f} s per point")
         click.echo(f"estimated: {est.total_seconds / 60:.1f} min serial, {est.wall_seconds / 60:.1f} min on {jobs} jobs; "
                    f"memory per worker about {est.memory_bytes / 2**20:.0f} MiB")
+        if any(scene.time.stop_when_decided for _, scene in config.points()):
+            click.echo("  (an upper bound: runs that stop once decided are counted to time.t_max)")
         return
     store, counts = run_sweep(config, out, jobs=jobs, scheduler=scheduler, retry_failed=retry_failed,
                               update=update, progress=not quiet)

@@ -91,6 +91,8 @@ def _label(ds, name):
 
 
 def _value(ds, name, v):
+    if ds[name].dtype == bool:  # a switch such as effects.wall: its key and TOML value
+        return f"{ds[name].attrs.get('sweep_key', name)} = {'true' if v else 'false'}"
     units = ds[name].attrs.get("units", "")
     return f"{name} = {float(v):g}" + (f" {units}" if units not in ("", "1") else "")
 
@@ -185,6 +187,13 @@ def _transition(ax, ds, name, along_x, across, at, ls, suffix):
     label = f"transition in {name[len('transition_'):].replace('_', ' ')}"
     label += (" ± bracket" if err is not None else "") + (f", {suffix}" if suffix else "")
     px, py = (value, across) if along_x else (across, value)
+    grid = f"{name}_grid_bounds"
+    if grid in ds and int(ds[f"{name}_runs"].sum()) > 0:  # refined: the grid-only answer beside it
+        g = ds[grid].isel({d: i for d, i in at.items() if d in ds[grid].dims}).values.astype(float)
+        g = np.broadcast_to(g, across.shape + (2,)).mean(axis=-1)
+        gx, gy = (g, across) if along_x else (across, g)
+        ax.plot(gx, gy, color="0.45", ls=ls, lw=1, marker="d", ms=3,
+                label="grid only (midpoint of neighbours)" + (f", {suffix}" if suffix else ""))
     ax.errorbar(px, py, xerr=err if along_x else None, yerr=None if along_x else err, color="k", ls=ls, lw=1.6,
                 marker="o", ms=3.5, capsize=3, elinewidth=1, label=label)
 

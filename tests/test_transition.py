@@ -4,6 +4,7 @@ regime is decided (time.stop_when_decided)."""
 import math
 import tomllib
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
@@ -11,6 +12,7 @@ import bemsweep.sweep.runner as runner
 from bemsweep.classify import REGIMES, Classification, ClassifierOptions, classify_regime, decision
 from bemsweep.dynamics import Record, simulate
 from bemsweep.errors import InputError
+from bemsweep.plotting import _phase_figure
 from bemsweep.scene import scene_from_dict
 from bemsweep.sweep import point_id, sweep_from_dict
 from bemsweep.trajectory import make_trajectory, read_dataset
@@ -92,6 +94,14 @@ def test_bisection_brackets_a_known_boundary_to_the_tolerance_and_reruns_nothing
     tumbling = ref.aspect_ratio.values < critical(ref.capillary_number.values)
     assert (ref.regime.values == np.where(tumbling, REGIMES.index("tumbling"), REGIMES.index("trembling"))).all()
     assert {f"{p}.nc" for p in ref.point_id.values} <= set(records(out))
+    # the map draws the located transition with its bracket, and the grid-only midpoints beside it
+    fig, ax = _phase_figure(ph, ref)
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    grid_only = lines["grid only (midpoint of neighbours)"]
+    np.testing.assert_allclose(np.sort(grid_only.get_xdata()), np.sort(ph.transition_aspect_ratio_grid_bounds.mean(
+        "bound").values), rtol=0, atol=1e-15)
+    assert not np.allclose(np.sort(grid_only.get_xdata()), np.sort(ph.transition_aspect_ratio.values))
+    plt.close(fig)
     # nothing is redone; the dry run expects no more work
     before = records(out)
     code, stdout, _ = run(capsys, "run", cfg, "--out", out, "-j", "1", "-q")

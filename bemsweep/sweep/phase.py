@@ -109,11 +109,12 @@ def _transition(config, spec, brackets):
     others = [a for a in config.axes if a.key != spec.axis]
     dims = [a.name for a in others]
     shape = tuple(len(a.values) for a in others)
-    bounds = np.full(shape + (2,), np.nan)
+    bounds, grid_bounds = np.full(shape + (2,), np.nan), np.full(shape + (2,), np.nan)
     runs = np.zeros(shape, dtype=np.int32)
     notes = np.full(shape, "", dtype=object)
     for b in brackets:
         bounds[b.index] = (b.lower, b.upper)
+        grid_bounds[b.index] = b.grid_bounds
         runs[b.index] = len(b.runs)
         notes[b.index] = b.note
     how = (f"bisected to within {spec.tolerance:g}" if np.isfinite(spec.tolerance)
@@ -125,6 +126,8 @@ def _transition(config, spec, brackets):
         name: (dims, bounds.mean(axis=-1), {**units, "long_name": f"{what} (midpoint of its bracket, {how})",
                                             "bounds": f"{name}_bounds"}),
         f"{name}_bounds": (dims + ["bound"], bounds, {**units, "long_name": f"bracket of the {what}"}),
+        f"{name}_grid_bounds": (dims + ["bound"], grid_bounds,
+                                {**units, "long_name": f"bracketing grid values of the {what} (before refinement)"}),
         f"{name}_runs": (dims, runs, {"units": "1", "long_name": f"refinement runs along {spec.axis}"}),
         f"{name}_changes": (dims, np.array([b.changes for b in brackets], dtype=np.int32).reshape(shape),
                             {"units": "1", "long_name": "neighbouring grid values with the two regimes "

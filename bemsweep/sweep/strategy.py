@@ -16,6 +16,7 @@ and the phase dataset is built from the same replay.
 
 import math
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -26,6 +27,11 @@ from bemsweep.sweep.config import point_id, scene_at
 #: refinement values are rounded to this many decimals (stable point ids)
 DECIMALS = 12
 GRID_NOT_DONE = "the grid is not complete"
+
+
+class SweepStrategy(Protocol):
+    def propose(self, results: "Results") -> list:
+        """The (point id, scene) pairs to run next, given the records so far; [] once done."""
 
 
 class Results:
@@ -93,6 +99,7 @@ class Bracket:
     upper: float = np.nan
     lower_regime: str = ""
     upper_regime: str = ""
+    grid_bounds: tuple = (np.nan, np.nan)  # the bracketing grid values, before any refinement
     changes: int = 0  # neighbouring grid values with the two regimes on this line
     runs: list = field(default_factory=list)  # (value, point id) of the refinement points, in order
     next: tuple | None = None  # (point id, scene) to run next; None once done
@@ -140,7 +147,8 @@ class Bisection:
             return b
         i = changes[0]
         b.lower, b.upper, b.lower_regime, b.upper_regime = values[i], values[i + 1], regimes[i], regimes[i + 1]
-        while b.upper - b.lower > self.spec.tolerance:
+        b.grid_bounds = (b.lower, b.upper)
+        while _wider(b.upper - b.lower, self.spec.tolerance):
             mid = round(b.midpoint, DECIMALS)
             if not b.lower < mid < b.upper:  # the float resolution of the axis
                 b.note = f"stopped at the resolution of the axis values ({DECIMALS} decimals)"
@@ -164,6 +172,8 @@ class Bisection:
             else:
                 b.note = (f"stopped: {self.spec.axis} = {mid:.12g} is {c.regime}"
                           + (f" ({c.reason})" if c.reason else "") + ", neither regime of the bracket")
+                if c.reason.startswith("too short") and not scene.time.stop_when_decided:
+                    b.note += "; time.stop_when_decided = true with a time.t_max lets such a run go on"
                 return b
         b.note = f"located to within {self.spec.tolerance:g}"
         return b
@@ -188,6 +198,14 @@ class Bisection:
         return out
 
 
+def _wider(width, tolerance):
+    """``width`` > ``tolerance`` past rounding (0.3 - 0.2 is not wider than 0.1)."""
+    return width > tolerance * (1.0 + 1e-9)
+
+
 def _halvings(width, tolerance):
     """Bisection steps that take a bracket of ``width`` to ``tolerance``."""
-    return max(0, math.ceil(math.log2(width / tolerance))) if math.isfinite(tolerance) else 0
+    n = 0
+    while _wider(width / 2**n, tolerance):
+        n += 1
+    return n
