@@ -283,23 +283,45 @@ def good_sweep(draw):
     doc = draw(scene_doc(in_sweep=True))
     keys = draw(st.lists(st.sampled_from(AXIS_KEYS), min_size=1, max_size=3, unique=True))
     doc["sweep"] = {k: draw(good_axis(k)) for k in keys}
+    bisectable = [k for k in keys if SCHEMA[k][0] == "number" and not SCHEMA[k][-1]
+                  and len(doc["sweep"][k] if isinstance(doc["sweep"][k], list) else range(doc["sweep"][k]["num"])) > 1]
+    if bisectable and draw(st.booleans()):
+        doc["sweep"]["transition"] = {"axis": draw(st.sampled_from(bisectable)),
+                                      "tolerance": draw(st.floats(1e-6, 10.0)),
+                                      **draw(st.sampled_from([{}, {"regimes": ["tank_treading", "tumbling"]}]))}
     return doc
+
+
+REGIME_NAMES = st.sampled_from(["tumbling", "trembling", "tank_treading", "unclassified", "Tumbling"])
+TRANSITIONS = st.one_of(ANYTHING, st.fixed_dictionaries(
+    {"axis": st.one_of(st.sampled_from(AXIS_KEYS), NAMES), "tolerance": SCALARS},
+    optional={"regimes": st.one_of(ANYTHING, st.lists(REGIME_NAMES, max_size=3)), "extra": SCALARS}))
 
 
 @st.composite
 def sweep_fault(draw, doc):
     """One fault in a sweep config: in its base (at a key no axis sets), in an axis, or in [sweep] itself."""
     axes = doc["sweep"]
-    kind = draw(st.sampled_from(["base"] * 3 + ["axis value", "axis spec", "unknown axis", "no sweep"]))
+    keys = sorted(k for k in axes if k != "transition")
+    kind = draw(st.sampled_from(["base"] * 3 + ["axis value", "axis spec", "unknown axis", "no sweep", "transition"]))
+    if kind == "transition":  # one bad entry of [sweep.transition]
+        key = keys[0]
+        spec = {"axis": key, "tolerance": 0.01}
+        axes["transition"] = draw(st.sampled_from([
+            1, [key], {}, {"axis": key}, {**spec, "tolerance": 0}, {**spec, "tolerance": math.inf},
+            {**spec, "tolerance": "0.1"}, {**spec, "tolerance": True}, {**spec, "axis": "flow.nope"},
+            {**spec, "regimes": ["tumbling"]}, {**spec, "regimes": ["tumbling", "tumbling"]},
+            {**spec, "regimes": ["tumbling", "unclassified"]}, {**spec, "regimes": "tumbling"}, {**spec, "every": 1}]))
+        return ["sweep.transition"]
     if kind == "base":
         return draw(fault(doc, in_sweep=True, keep=set(axes)))
     if kind == "axis value":
-        key = draw(st.randoms(use_true_random=True)).choice(sorted(axes))
+        key = draw(st.randoms(use_true_random=True)).choice(keys)
         bad = draw(bad_value(key))
         axes[key] = (axes[key] if isinstance(axes[key], list) else []) + [bad]
         return [key]
     if kind == "axis spec":
-        key = draw(st.sampled_from(sorted(axes)))
+        key = draw(st.sampled_from(keys))
         good = axes[key]
         spec = {"start": 0.1, "stop": 0.2, "num": 2}
         axes[key] = draw(st.sampled_from([
@@ -338,6 +360,8 @@ def chaos_sweep(draw):
         else:
             doc["sweep"][k] = draw(st.one_of(ANYTHING, st.fixed_dictionaries(
                 {"start": SCALARS, "stop": SCALARS, "num": st.one_of(st.integers(1, 3), SCALARS)})))
+    if draw(st.booleans()):
+        doc["sweep"]["transition"] = draw(TRANSITIONS)
     return doc
 
 

@@ -64,30 +64,39 @@ def gradient(fun, x, y, h=1e-5):
 def test_blake_vanishes_on_the_wall(rng):
     for y in above_wall(rng, 20):
         x = np.append(rng.uniform(-3, 3, 2), 0.0)
-        assert np.abs(blake(x, y)).max() < 1e-13 * np.abs(blake(x + [0, 0, 1], y)).max()
+        # exact: round-off only (measured 2.0e-16 of the kernel one unit above the wall)
+        assert np.abs(blake(x, y)).max() < 2e-15 * np.abs(blake(x + [0, 0, 1], y)).max()
 
 
 def test_blake_reciprocity(rng):
     for x, y in zip(above_wall(rng, 20), above_wall(rng, 20)):
-        np.testing.assert_allclose(blake(x, y), blake(y, x).T, rtol=1e-12, atol=1e-13)
+        G = blake(x, y)
+        assert np.abs(G - blake(y, x).T).max() < 5e-15 * np.abs(G).max()  # measured 6.5e-16, round-off
 
 
 def test_blake_is_divergence_free_and_solves_stokes(rng):
+    stokes = {2e-3: [], 1e-3: []}  # step -> relative residual of lap G = grad P, per point
     for x, y in zip(above_wall(rng, 10), above_wall(rng, 10)):
         grad = gradient(blake, x, y)  # grad[i, j, k] = d_k G_ij
         div = np.einsum("iji->j", grad)
-        assert np.abs(div).max() < 1e-6 * np.abs(grad).max()
+        assert np.abs(div).max() < 5e-10 * np.abs(grad).max()  # measured 8.5e-11: the differences' round-off
         # mu lap u = grad p  <=>  lap G_ij = d_i P_j
-        lap = sum(gradient(lambda a, b: gradient(blake, a, b, 1e-3)[..., k], x, y, 1e-3)[..., k] for k in range(3))
         dP = gradient(blake_pressure, x, y)  # dP[j, i] = d_i P_j
-        np.testing.assert_allclose(lap, dP.T, atol=1e-4 * np.abs(dP).max())
+        for h in stokes:
+            lap = sum(gradient(lambda a, b: gradient(blake, a, b, h)[..., k], x, y, h)[..., k] for k in range(3))
+            stokes[h].append(np.abs(lap - dP.T).max() / np.abs(dP).max())
+    # the residual is the nested differences' O(h^2) alone: the kernel solves Stokes exactly
+    coarse, fine = max(stokes[2e-3]), max(stokes[1e-3])
+    assert abs(np.log2(coarse / fine) - 2.0) < 0.01  # measured 2.0001
+    assert fine < 4e-6  # measured 2.8e-6
 
 
 def test_blake_stress_is_the_newtonian_stress_of_its_velocity_and_pressure(rng):
     for x, y in zip(above_wall(rng, 10), above_wall(rng, 10)):
         grad = gradient(blake, x, y)
         T = -np.einsum("ik,j->ijk", np.eye(3), blake_pressure(x, y)) + grad + np.einsum("kji->ijk", grad)
-        np.testing.assert_allclose(blake_stress(x, y), T, atol=1e-7 * np.abs(T).max())
+        # measured 4.8e-11: the differences' round-off
+        assert np.abs(blake_stress(x, y) - T).max() < 3e-10 * np.abs(T).max()
 
 
 def test_blake_tends_to_the_free_stokeslet_far_from_the_wall():
@@ -97,28 +106,32 @@ def test_blake_tends_to_the_free_stokeslet_far_from_the_wall():
         G = np.empty((3, 3))
         stokeslet(x, y, G)
         rel.append(np.abs(blake(x, y) - G).max() / np.abs(G).max())
-    # the image is a Stokeslet at distance ~2H: relative size ~ r / (2H)
-    assert rel[0] < 0.2 and rel[1] < rel[0] / 8 and rel[2] < rel[1] / 8 and rel[2] < 2e-3
+    # the image (a Stokeslet and dipoles at distance ~2H) is O(r / H) of the kernel: order 1 in 1/H
+    orders = np.log10(np.array(rel[:-1]) / rel[1:])
+    assert np.all(np.abs(orders - 1.0) < 0.02), orders  # measured 0.992, 0.9994
+    assert rel[2] < 1.2e-3  # measured 1.06e-3 = 2.06 r / (2H), r = |x - y|
 
 
 @pytest.mark.parametrize("wall", [False, True])
 def test_stress_identity_inside_on_and_outside(wall):
-    mesh = place(icosphere(3), height=1.6)
-    disc = Discretisation(mesh, 1)
     inside = np.array([[0, 0, 1.6], [0.3, -0.2, 1.9], [-0.5, 0.1, 1.4]])
     outside = np.array([[0, 0, 3.0], [1.5, 0.4, 1.6], [0.2, 0.0, 0.3]])
 
-    def total(targets=None):
+    def total(disc, targets=None):
         A = disc.assemble("stress_flux", wall=wall, targets=targets)
         # sum over all nodes of the 3x3 blocks: the integral of T_ijk n_k
         return A.reshape(A.shape[0] // 3, 3, -1, 3).sum(axis=2)
 
     eye = np.eye(3)
-    np.testing.assert_allclose(total(inside), np.broadcast_to(-8 * np.pi * eye, (3, 3, 3)), atol=1e-6)
-    np.testing.assert_allclose(total(outside), 0.0, atol=1e-6)
-    on = total()
-    err = np.abs(on + 4 * np.pi * eye).max()
-    assert err < 2e-3 * 4 * np.pi  # principal value on the surface, O(h^2) from the mesh
+    disc = Discretisation(place(icosphere(3), height=1.6), 1)
+    # exact on any closed surface: the quadrature's error (targets 0.3 - 0.6 from the surface)
+    assert 5e-8 < np.abs(total(disc, inside) + 8 * np.pi * eye).max() < 5e-7  # measured 1.67e-7
+    assert 2e-7 < np.abs(total(disc, outside)).max() < 2e-6  # measured 6.4e-7 (free), 6.1e-7 (wall)
+    # principal value on the surface: -4 pi I to the curved mesh's accuracy (the order is measured)
+    coarse = Discretisation(place(icosphere(2), height=1.6), 1)
+    errs = [np.abs(total(d) + 4 * np.pi * eye).max() / (4 * np.pi) for d in (coarse, disc)]
+    assert abs(np.log2(errs[0] / errs[1]) - 3.0) < 0.3, errs  # measured 2.80 (2.95 from level 1)
+    assert errs[1] < 3e-4  # measured 2.21e-4
 
 
 def test_stokeslet_sum_matches_pairwise_kernels(rng):
@@ -127,7 +140,8 @@ def test_stokeslet_sum_matches_pairwise_kernels(rng):
     f = rng.normal(size=(30, 3))
     for wall in (False, True):
         ref = np.array([sum((blake(x, y) if wall else _free(x, y)) @ fj for y, fj in zip(src, f)) for x in tgt])
-        np.testing.assert_allclose(stokeslet_sum(tgt, src, f, wall), ref / (8 * np.pi), rtol=1e-12)
+        err = np.abs(stokeslet_sum(tgt, src, f, wall) - ref / (8 * np.pi)).max() / np.abs(ref / (8 * np.pi)).max()
+        assert err < 1e-14  # measured 4.7e-16 (free), 1.0e-15 (wall), round-off
 
 
 def _free(x, y):

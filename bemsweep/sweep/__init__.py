@@ -1,4 +1,5 @@
-"""Sweeps: axes and point identity, the on-disk store, the runners, the phase dataset."""
+"""Sweeps: axes and point identity, the on-disk store, the strategies (grid, bisection),
+the runners, the phase dataset."""
 
 from bemsweep.sweep.config import load_sweep, point_id, sweep_from_dict
 from bemsweep.sweep.phase import build_phase
