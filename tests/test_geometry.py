@@ -18,29 +18,45 @@ def monomial_integral(p, q):
     return factorial(p) * factorial(q) / factorial(p + q + 2)
 
 
-@pytest.mark.parametrize("rule, degree", [(radon_rule(), 5), (collapsed_gauss_rule(4), 6), (collapsed_gauss_rule(6), 10)])
-def test_triangle_rules_are_exact_to_their_degree(rule, degree):
+#: the largest relative error over the monomials of degree + 1: each rule's own constant
+#: (measured 29/567, 1/70 and 1/924 to round-off)
+@pytest.mark.parametrize("rule, degree, beyond", [(radon_rule(), 5, 29 / 567), (collapsed_gauss_rule(4), 6, 1 / 70),
+                                                  (collapsed_gauss_rule(6), 10, 1 / 924)])
+def test_triangle_rules_are_exact_to_their_degree(rule, degree, beyond):
     pts, w = rule
-    for p in range(degree + 1):
-        for q in range(degree + 1 - p):
-            approx = np.sum(w * pts[:, 0] ** p * pts[:, 1] ** q)
-            assert approx == pytest.approx(monomial_integral(p, q), rel=1e-12)
-    # and not beyond: a degree+2 monomial is not integrated exactly by the Radon rule
-    if degree == 5:
-        assert np.sum(w * pts[:, 0] ** 6) != pytest.approx(monomial_integral(6, 0), rel=1e-10)
+
+    def rel_error(p, q):
+        return abs(np.sum(w * pts[:, 0] ** p * pts[:, 1] ** q) / monomial_integral(p, q) - 1)
+
+    exact = max(rel_error(p, q) for p in range(degree + 1) for q in range(degree + 1 - p))
+    assert exact < 2e-14  # measured 6.7e-16, 1.8e-15, 2.6e-15: round-off
+    # and not beyond: the monomials of degree + 1 are not integrated exactly
+    assert max(rel_error(p, degree + 1 - p) for p in range(degree + 2)) == pytest.approx(beyond, rel=1e-11)
 
 
-@pytest.mark.parametrize("apex", [(0.0, 0.0), (1.0, 0.0), (0.5, 0.5), (1 / 3, 1 / 3)])
-def test_singular_rule_integrates_the_coulomb_singularity(apex):
+def within(err, measured):
+    """Two-sided about a measured error; ``None``: round-off, where no lower bound means anything."""
+    return err < 1e-13 if measured is None else 0.5 * measured < err < 2 * measured
+
+
+#: measured relative errors of the 10 x 10 rule: its area and its int dA / r (against
+#: the 24 x 24 rule; at (0, 0) the same against the exact value)
+@pytest.mark.parametrize("apex, area_err, integral_err", [((0.0, 0.0), 9.2e-11, 6.8e-12), ((1.0, 0.0), None, None),
+                                                         ((0.5, 0.5), 9.2e-11, 6.8e-12),
+                                                         ((1 / 3, 1 / 3), 5.8e-6, 4.6e-7)])
+def test_singular_rule_integrates_the_coulomb_singularity(apex, area_err, integral_err):
     pts, w = singular_rule(apex, 10)
-    assert w.sum() == pytest.approx(0.5, rel=1e-5)
+    assert within(abs(w.sum() / 0.5 - 1), area_err)
     r = np.linalg.norm(pts - np.asarray(apex), axis=1)
+    fine = singular_rule(apex, 24)
+    assert abs(fine[1].sum() / 0.5 - 1) < 1e-13  # measured 3.7e-14 (interior apex), 4e-16 elsewhere
+    fine_integral = np.sum(fine[1] / np.linalg.norm(fine[0] - apex, axis=1))
     if apex == (0.0, 0.0):
         # int dA / r over the triangle from its right-angle corner: sqrt(2) ln(1 + sqrt(2))
-        assert np.sum(w / r) == pytest.approx(np.sqrt(2) * np.log(1 + np.sqrt(2)), rel=1e-7)
-    fine = singular_rule(apex, 24)
-    assert fine[1].sum() == pytest.approx(0.5, rel=1e-12)
-    assert np.sum(w / r) == pytest.approx(np.sum(fine[1] / np.linalg.norm(fine[0] - apex, axis=1)), rel=1e-6)
+        exact = np.sqrt(2) * np.log(1 + np.sqrt(2))
+        assert abs(fine_integral / exact - 1) < 1e-13  # measured 0.0, round-off
+        assert within(abs(np.sum(w / r) / exact - 1), integral_err)
+    assert within(abs(np.sum(w / r) / fine_integral - 1), integral_err)
 
 
 @pytest.mark.parametrize("level", [0, 1, 2, 3])
@@ -50,7 +66,7 @@ def test_icosphere_counts_and_is_a_closed_oriented_surface(level):
     assert m.n_vertices == 10 * 4**level + 2
     assert len(m.nodes) == m.n_vertices + 30 * 4**level
     m.validate()
-    np.testing.assert_allclose(np.linalg.norm(m.nodes, axis=1), 1.0, rtol=1e-14)
+    assert np.abs(np.linalg.norm(m.nodes, axis=1) - 1.0).max() < 2e-15  # measured 2.2e-16, round-off
     # outward normals
     assert np.all(np.einsum("ij,ij->i", m.normals, m.centroids) > 0)
 
@@ -59,32 +75,35 @@ def test_volume_converges_at_the_geometry_order():
     curved = [icosphere(L).volume for L in (1, 2, 3)]
     flat = [icosphere(L, curved=False).volume for L in (1, 2, 3)]
     order = lambda v: np.log2(abs(v[1] - SPHERE_VOLUME) / abs(v[2] - SPHERE_VOLUME))
-    assert order(flat) == pytest.approx(2.0, abs=0.1)
-    assert order(curved) >= 3.8  # quadratic elements: O(h^4) for the volume
-    assert abs(curved[2] / SPHERE_VOLUME - 1) < 1e-5
+    assert order(flat) == pytest.approx(2.0, abs=0.05)  # measured 1.975 (1.90 from level 1)
+    assert order(curved) == pytest.approx(4.0, abs=0.05)  # quadratic elements: O(h^4); measured 3.985 (3.94)
+    assert abs(flat[2] / SPHERE_VOLUME - 1) < 1.2e-2  # measured 8.6e-3
+    assert abs(curved[2] / SPHERE_VOLUME - 1) < 1.2e-5  # measured 9.08e-6
 
 
 @pytest.mark.parametrize("shape, r", [("prolate", 0.5), ("oblate", 0.5), ("prolate", 0.87)])
 def test_spheroids_have_equal_volume_and_the_aspect_ratio(shape, r):
     s = spheroid_semi_axes(shape, r)
-    assert np.prod(s) == pytest.approx(1.0, rel=1e-14)
-    assert min(s) / max(s) == pytest.approx(r, rel=1e-14)
+    assert np.prod(s) == pytest.approx(1.0, rel=1e-14)  # measured 2.2e-16, round-off
+    assert min(s) / max(s) == pytest.approx(r, rel=1e-14)  # measured 2.2e-16
     assert (s[0] > s[1]) == (shape == "prolate")
     m = spheroid(shape, r, 3).validate()
-    assert m.volume == pytest.approx(SPHERE_VOLUME, rel=1e-4)
+    # the image of the sphere mesh under diag(s), det 1: its volume exactly (the sphere
+    # mesh's O(h^4) error, -9.1e-6, test above)
+    assert m.volume == pytest.approx(icosphere(3).volume, rel=1e-14)  # measured 2.2e-16, round-off
     extent = m.nodes.max(axis=0)
-    np.testing.assert_allclose(extent, s, rtol=1e-12)
+    np.testing.assert_allclose(extent, s, rtol=1e-14)  # measured 0.0
 
 
 def test_triaxial_ellipsoid_and_placement():
     m = ellipsoid_mesh((3.0, 2.0, 1.0), 3).validate()
-    assert m.volume == pytest.approx(SPHERE_VOLUME, rel=1e-4)
+    assert m.volume == pytest.approx(icosphere(3).volume, rel=1e-14)  # the sphere's, see above; measured 2.2e-16
     R = inclination_rotation(30.0)
     np.testing.assert_allclose(R @ [1, 0, 0], [np.cos(np.pi / 6), 0, np.sin(np.pi / 6)], atol=1e-15)
     p = place(m, R, height=2.5)
-    np.testing.assert_allclose(p.centroid, [0, 0, 2.5], atol=1e-12)
-    assert p.volume == pytest.approx(m.volume, rel=1e-12)
-    np.testing.assert_allclose(np.sort(p.areas), np.sort(m.areas), rtol=1e-12)
+    np.testing.assert_allclose(p.centroid, [0, 0, 2.5], atol=2e-14)  # measured 3.6e-15, round-off
+    assert p.volume == pytest.approx(m.volume, rel=1e-14)  # measured 8.9e-16
+    np.testing.assert_allclose(np.sort(p.areas), np.sort(m.areas), rtol=1e-13)  # measured 1.1e-14
 
 
 def test_validation_rejects_an_open_surface():

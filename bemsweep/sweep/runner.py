@@ -90,27 +90,35 @@ def run_sweep(config, out, jobs=None, scheduler=None, retry_failed=False, update
         client = stack.enter_context(connect(scheduler)) if scheduler else None  # before anything is written
         stack.enter_context(store.lock())
         store.claim(config, update=update)
-        from tqdm import tqdm
-
         results = Results(store, rerun=True, retry_failed=retry_failed)
-        counts = dict.fromkeys(STATUSES, 0)
-        with tqdm(total=0, unit="point", disable=not progress, desc="sweep") as bar:
-            for strategy in strategies(config):
-                while todo := strategy.propose(results):
-                    bar.total += len(todo)
-                    bar.refresh()
-                    for pid, ds in run_scenes(by_cost(todo), jobs, client):
-                        store.write(pid, ds)
-                        results.record(pid)
-                        counts[ds.attrs["status"]] += 1
-                        bar.update(1)
-                        bar.set_postfix(failed=counts["failed"], error=counts["error"])
+        counts = _run_strategies(config, store, results, jobs, client, progress)
         done = Grid(config).point_ids()
         if config.transition:
             done |= {pid for b in Bisection(config, config.transition).locate(results) for _, pid in b.runs}
         counts["total"] = len(done)
         counts["skipped"] = len(done - results.ran)
         return store, counts
+
+
+def _run_strategies(config, store, results, jobs, client, progress):
+    """Ask each strategy for points until it proposes none; write each record as it comes."""
+    from tqdm import tqdm
+
+    counts = dict.fromkeys(STATUSES, 0)
+    with tqdm(total=0, unit="point", disable=not progress, desc="sweep") as bar:
+        for strategy in strategies(config):
+            while todo := strategy.propose(results):
+                bar.total += len(todo)
+                bar.refresh()
+                # closing: on Ctrl-C or a failed write the workers stop now, not at exit
+                with closing(run_scenes(by_cost(todo), jobs, client)) as finished:
+                    for pid, ds in finished:
+                        store.write(pid, ds)
+                        results.record(pid)
+                        counts[ds.attrs["status"]] += 1
+                        bar.update(1)
+                        bar.set_postfix(failed=counts["failed"], error=counts["error"])
+    return counts
 
 
 def connect(address, timeout=CONNECT_TIMEOUT_S):

@@ -14,7 +14,6 @@ bracket from them), so a killed sweep resumes where it stopped and nothing is re
 and the phase dataset is built from the same replay.
 """
 
-import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -162,7 +161,7 @@ class Bisection:
             c = results.classification(pid)
             if c is None:
                 b.next = (pid, scene)
-                b.note = "refining"
+                b.note = f"refining: {self.spec.axis} = {mid:.12g} has no record yet (bemsweep run goes on)"
                 return b
             b.runs.append((mid, pid))
             if c.regime == b.lower_regime:
