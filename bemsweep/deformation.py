@@ -43,7 +43,7 @@ from scipy.sparse.linalg import eigs
 
 from bemsweep.elastic import remove_rigid_part, rigid_translation_diagonal
 from bemsweep.errors import InputError
-from bemsweep.fluid import RigidBodySolver, shear_flow
+from bemsweep.fluid import RigidBodySolver, shear_flow, stresslet
 from bemsweep.kernels import blake_image_pressure, stokeslet_pressure
 from bemsweep.operators import DEFAULT_ELEMENTS
 from bemsweep.rigid_motion import cross_matrix, rigid_modes
@@ -270,6 +270,7 @@ class DeformationRate:
     traction: np.ndarray  # (Nv, 3) lab frame, the balanced elastic traction on the fluid's corners
     surface_velocity: np.ndarray  # (Nv, 3) lab frame
     imbalance: float  # |net force, torque| of the elastic traction on the placed shape, removed
+    stresslet: np.ndarray  # (3, 3) lab frame, traceless, with the deformation velocity's part
 
 
 class DeformationModel:
@@ -392,8 +393,11 @@ class DeformationModel:
         v = fluid.solve(f, np.asarray(ambient, float).reshape(-1, 1))
         coef, tdot = self._split(displacement, self._body_velocity(R, v))
         scale = np.abs(f).max() * fluid.disc.weights.sum() + 1e-300
-        return DeformationRate(R @ coef[:3, 0], R @ coef[3:, 0], tdot[:, 0], self.traction_displacement(tdot[:, 0]),
-                               f.reshape(-1, 3), v.reshape(-1, 3), float(np.abs(load).max() / scale))
+        udot = self.traction_displacement(tdot[:, 0])
+        # the corners' deformation velocity, lab frame (the corners are the first nodes)
+        S = stresslet(fluid.disc, centroid, f.reshape(-1, 3), udot[: self.body.n_vertices] @ R.T, self.viscosity)
+        return DeformationRate(R @ coef[:3, 0], R @ coef[3:, 0], tdot[:, 0], udot, f.reshape(-1, 3), v.reshape(-1, 3),
+                               float(np.abs(load).max() / scale), S)
 
     def jacobian(self, centroid, rotation, displacement, fluid=None):
         """Matrix (3 Nv, 3 Nv): the linear map t -> t_dot of the elastic relaxation at this

@@ -21,7 +21,7 @@ Only the effects a scene asks for are built: no wall, no image kernels; no elast
 operator once, in the body frame, and each step is one LU solve.
 """
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -35,8 +35,9 @@ from bemsweep.elastic import elastic_compliance
 from bemsweep.errors import InputError, MeshError
 from bemsweep.fixed_point import Anderson
 from bemsweep.fluid import RecycledLU, RigidBodySolver, shear_flow
+from bemsweep.observables import Record, Step, record
 from bemsweep.geometry import ellipsoid_mesh, inclination_rotation, spheroid_semi_axes
-from bemsweep.geometry.metrics import gap_element_size, max_edge_strain, taylor_deformation
+from bemsweep.geometry.metrics import gap_element_size, taylor_deformation
 from bemsweep.operators import element_type
 from bemsweep.timesteppers import ROS2_GAMMA, SCHEMES
 
@@ -87,6 +88,7 @@ class Rates:
     displacement_rate: np.ndarray | None = None  # du/dt (body frame), with the deformation velocity
     imbalance: float = 0.0  # relative traction imbalance removed, with the deformation velocity
     traction_rate: np.ndarray | None = None  # dt/dt of the elastic corner traction, with the deformation velocity
+    stresslet: np.ndarray | None = None  # (3, 3) lab frame, traceless (bemsweep.fluid.stresslet)
 
 
 class StepFailure(Exception):
@@ -170,7 +172,7 @@ class ParticleModel:
             # the ambient shear seen in the body frame: R^T u_inf(c + R X)
             ambient = shear_flow(state.centroid + s.disc.targets @ R.T, 1.0) @ R
             m = s.mobility(ambient=ambient)
-            return Rates(R @ m.velocity, R @ m.angular_velocity, m.traction, None)
+            return Rates(R @ m.velocity, R @ m.angular_velocity, m.traction, None, stresslet=R @ m.stresslet @ R.T)
         mesh = self.surface(state)
         try:  # the connectivity never changes: check only what a motion can break
             mesh.validate(wall=self.wall, topology=False)
@@ -180,11 +182,11 @@ class ParticleModel:
             r = self.deformation.rate(state.centroid, R, state.displacement,
                                       fluid=self.deformation.fluid(mesh, validate=False, frame=R))
             return Rates(r.velocity, r.angular_velocity, None, mesh, r.displacement_rate, r.imbalance,
-                         r.traction_rate)
+                         r.traction_rate, r.stresslet)
         solver = RigidBodySolver(mesh, wall=self.wall, elements=self.scene.mesh.elements, center=state.centroid,
                                  validate=False, recycled_lu=self.fluid_lu, frame=R)
         m = solver.mobility()
-        return Rates(m.velocity, m.angular_velocity, m.traction @ R, mesh)
+        return Rates(m.velocity, m.angular_velocity, m.traction @ R, mesh, stresslet=m.stresslet)
 
     def displacement(self, traction_body):
         """Elastic displacement (body frame) under a body-frame traction; the relative
@@ -391,29 +393,6 @@ def _smaller_ca(model, contraction):
     return f"; flow.capillary_number < {_distinct(model.ca * limit / contraction, model.ca)} would contract"
 
 
-@dataclass
-class Record:
-    """Per-step diagnostics, one list per variable (see bemsweep.trajectory)."""
-
-    time: list
-    centroid: list
-    velocity: list
-    angular_velocity: list
-    inclination: list
-    taylor_deformation: list
-    volume: list
-    material_angle: list
-    gap: list
-    contraction: list
-    traction_imbalance: list
-    max_strain: list
-    shape_iterations: list
-
-    @classmethod
-    def empty(cls):
-        return cls(*[[] for _ in fields(cls)])
-
-
 def _unwrap(previous, angle, period):
     """The representative of ``angle`` (mod period) nearest ``previous``."""
     if previous is None:
@@ -483,15 +462,8 @@ def simulate(scene, progress=None, save_shapes=0):
         theta_prev = _unwrap(theta_prev, theta, 180.0)
         mat_prev = _unwrap(mat_prev, np.degrees(np.arctan2(state.rotation[2, 0], state.rotation[0, 0])), 360.0)
         if k % ts.record_every == 0:
-            for name, value in (
-                ("time", state.time), ("centroid", state.centroid), ("velocity", rates.velocity),
-                ("angular_velocity", rates.angular_velocity), ("inclination", theta_prev),
-                ("taylor_deformation", D), ("volume", volume), ("material_angle", mat_prev),
-                ("gap", gap), ("contraction", contraction),
-                ("traction_imbalance", imbalance), ("shape_iterations", shape_iterations),
-                ("max_strain", max_edge_strain(model.body, state.displacement) if model.ca else 0.0),
-            ):
-                getattr(rec, name).append(np.array(value, dtype=float))
+            record(rec, Step(model, state, rates, mesh, volume, theta_prev, D, mat_prev, gap, contraction, imbalance,
+                             shape_iterations))
             if save_shapes and (k // ts.record_every) % save_shapes == 0:
                 shapes.append((state.time, mesh.nodes.copy()))
         if progress is not None:

@@ -34,6 +34,21 @@ def shear_flow(points, shear_rate):
     return u
 
 
+def stresslet(disc, center, traction, deformation_velocity=None, viscosity=1.0):
+    """The particle stresslet S = int [sym(r t) - mu (u n + n u)] dS, r = x - center, made
+    traceless, for nodal densities of ``disc``: ``traction`` (ndof, 3) the fluid's on the
+    body, ``deformation_velocity`` (ndof, 3) the surface velocity less its rigid motion
+    (a rigid motion W r adds nothing: int (W r) n dS = W V, antisymmetric).  The moments
+    of the shape functions make it exact for the interpolated densities."""
+    M = disc.first_moments - disc.weights[:, None] * np.asarray(center, float)  # int phi_a r dS
+    first = np.asarray(traction, float).T @ M
+    S = 0.5 * (first + first.T)
+    if deformation_velocity is not None:
+        un = np.asarray(deformation_velocity, float).T @ disc.normal_weights  # int u n dS
+        S -= viscosity * (un + un.T)
+    return S - np.trace(S) / 3.0 * np.eye(3)
+
+
 def gmres(matvec, precondition, b, x0, tol, max_iterations):
     """Right-preconditioned GMRES from x0 (no restart): (x, iterations), or (None,
     iterations) when the residual did not reach ``tol |b|``.  Deterministic."""
@@ -139,7 +154,7 @@ class RigidMotion:
     force: np.ndarray  # hydrodynamic force on the particle
     torque: np.ndarray  # about the reference point
     traction: np.ndarray  # (ndof, 3) f = sigma . n at the collocation points, p = 0 at infinity
-    stresslet: np.ndarray  # (3, 3), symmetric and traceless
+    stresslet: np.ndarray  # (3, 3), symmetric and traceless (:func:`stresslet`)
     null_multiplier: float  # coefficient of the null-space column; ~0 for a consistent solve
     interior_pressure: float  # the density's constant pressure part, removed from the traction
 
@@ -270,10 +285,8 @@ class RigidBodySolver:
         p_in = float(self._interior_pressure_row @ density.reshape(-1))
         f = density - p_in * self.disc.target_normals
         fv = f.reshape(-1)
-        first = f.T @ M  # int f_i r_j dS
-        sym = 0.5 * (first + first.T)
-        stresslet = sym - np.trace(sym) / 3.0 * np.eye(3)
-        return RigidMotion(np.asarray(U, float), np.asarray(Om, float), F @ fv, T @ fv, f, stresslet, float(lam), p_in)
+        return RigidMotion(np.asarray(U, float), np.asarray(Om, float), F @ fv, T @ fv, f,
+                           stresslet(self.disc, self.center, f), float(lam), p_in)
 
     def ambient(self, shear_rate):
         return shear_flow(self.disc.targets, shear_rate).reshape(-1)

@@ -17,6 +17,7 @@ import xarray as xr
 from bemsweep import __version__
 from bemsweep.errors import os_faults
 from bemsweep.interrupts import interrupt_deferred
+from bemsweep.observables import DIMENSIONS, OBSERVABLES
 
 CA_DEFINITION = "mu*gammadot/G"
 #: the ending of the temporary files of atomic writes (never read as results)
@@ -24,22 +25,8 @@ TEMP_SUFFIX = ".tmp"
 _UMASK = os.umask(0o022)  # read once (changing it per write would race with other threads)
 os.umask(_UMASK)
 
-#: variable -> (dims, units, long_name)
-VARIABLES = {
-    "centroid": (("time", "component"), "a", "centroid position"),
-    "velocity": (("time", "component"), "gammadot a", "centroid velocity"),
-    "angular_velocity": (("time", "component"), "gammadot", "angular velocity of the rigid-body motion"),
-    "inclination": (("time",), "degree", "major axis of the shear-plane section from +x toward +z, unwrapped"),
-    "taylor_deformation": (("time",), "1", "Taylor deformation (L - B) / (L + B) in the shear plane"),
-    "volume": (("time",), "a3", "particle volume"),
-    "material_angle": (("time",), "degree", "material rotation: body x axis in the x-z plane, unwrapped"),
-    "gap": (("time",), "a", "lowest surface point above the wall z = 0 (NaN without a wall)"),
-    "contraction": (("time",), "1", "contraction factor of the shape update (NaN: not measured at this step)"),
-    "traction_imbalance": (("time",), "1", "relative net force/torque removed from the traction before the elastic solve"),
-    "max_strain": (("time",), "1", "largest relative length change of an element edge (elastic displacement)"),
-    "shape_iterations": (("time",), "1", "updates of the shape's fixed point in the step to this time "
-                                         "(0: the lagged update)"),
-}
+#: variable -> (dims, units, long_name): the observables (bemsweep.observables), over time
+VARIABLES = {o.name: (("time", *o.dims), o.units, o.long_name) for o in OBSERVABLES.values()}
 
 
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
@@ -108,18 +95,17 @@ def provenance(scene_dict, **extra):
 
 
 def make_trajectory(record, scene, status, reason="", shapes=()):
-    """xarray Dataset of one run from a :class:`bemsweep.dynamics.Record`."""
+    """xarray Dataset of one run from a :class:`bemsweep.observables.Record`."""
     t = np.array(record.time, dtype=float)
     data = {}
     for name, (dims, units, long_name) in VARIABLES.items():
         values = np.array(getattr(record, name), dtype=float)
         if values.size == 0:
-            values = values.reshape((0, 3) if len(dims) == 2 else (0,))
+            values = values.reshape((0, *(len(DIMENSIONS[d]) for d in dims[1:])))
         data[name] = (dims, values, {"units": units, "long_name": long_name})
-    coords = {
-        "time": ("time", t, {"units": "1/gammadot", "long_name": "time", "standard_name": "time"}),
-        "component": ("component", np.array(["x", "y", "z"]), {"long_name": "Cartesian component"}),
-    }
+    coords = {"time": ("time", t, {"units": "1/gammadot", "long_name": "time", "standard_name": "time"})}
+    for d in {d for dims, *_ in VARIABLES.values() for d in dims[1:]}:
+        coords[d] = (d, np.array(DIMENSIONS[d]), {"long_name": "Cartesian component"})
     if shapes:
         ts, nodes = zip(*shapes)
         coords["shape_time"] = ("shape_time", np.array(ts), {"units": "1/gammadot", "long_name": "time of saved shapes"})

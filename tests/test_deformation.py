@@ -23,11 +23,12 @@ def rigid_velocity_error(level, wall, height):
     return np.abs(sv.surface_velocity(m.traction) - rigid).max() / np.abs(rigid).max()
 
 
-@pytest.mark.parametrize("wall, height", [(False, 0.4), (True, 1.5), (True, 3.0)])
-def test_rigid_mobility_traction_gives_back_the_rigid_motion(wall, height):
+#: measured level-2 errors 3.2e-3, 1.29e-3, 7.3e-4; orders 1.86, 1.83, 1.85
+@pytest.mark.parametrize("wall, height, finest", [(False, 0.4, 3.2e-3), (True, 1.5, 1.29e-3), (True, 3.0, 7.3e-4)])
+def test_rigid_mobility_traction_gives_back_the_rigid_motion(wall, height, finest):
     errs = [rigid_velocity_error(L, wall, height) for L in (1, 2)]
-    assert errs[1] < 5e-3, errs
-    assert errs[0] / errs[1] > 3.0, errs  # O(h^2): a factor 4 per level
+    assert abs(np.log2(errs[0] / errs[1]) - 2.0) < 0.2, errs  # O(h^2)
+    assert errs[1] < 1.2 * finest, errs
 
 
 def test_uniform_traction_on_a_sphere_is_stokes_drag():
@@ -36,15 +37,15 @@ def test_uniform_traction_on_a_sphere_is_stokes_drag():
     U = np.array([0.3, -0.2, 0.5])
     still = np.zeros((sv.disc.ndof, 3))
     v = sv.surface_velocity(np.tile(-1.5 * U, (sv.disc.ndof, 1)), ambient=still)
-    np.testing.assert_allclose(v, np.broadcast_to(U, v.shape), atol=2e-4)
+    assert 2.5e-5 < np.abs(v - U).max() < 1e-4  # measured 5.5e-5 (8.1e-4 at level 1)
 
 
 @pytest.mark.parametrize("wall", [False, True])
 def test_double_layer_identities(wall):
-    """Raw principal value of the stress kernel: -4 pi per block row, to O(h^2); the
-    operator then maps a translation to -1/2 of it exactly and a rotation to -1/2 of it
-    to discretisation accuracy (with the wall this checks the block transpose)."""
-    errs = []
+    """Raw principal value of the stress kernel: -4 pi per block row, to the mesh's
+    accuracy (O(h^3) measured); the operator then maps a translation to -1/2 of it exactly
+    and a rotation to -1/2 of it at O(h^2) (with the wall this checks the block transpose)."""
+    errs, rot_errs = [], []
     for level in (1, 2):
         mesh = place(icosphere(level), inclination_rotation(20.0), height=1.4 if wall else 0.0)
         disc = Discretisation(mesh, 1)
@@ -53,11 +54,13 @@ def test_double_layer_identities(wall):
         errs.append(np.abs(raw + 4 * np.pi * np.eye(3)).max() / (4 * np.pi))
         K = double_layer(disc, wall)
         c = np.array([0.2, -0.7, 0.4])
-        np.testing.assert_allclose(K @ np.tile(c, n), -0.5 * np.tile(c, n), atol=1e-12)
+        np.testing.assert_allclose(K @ np.tile(c, n), -0.5 * np.tile(c, n), atol=1e-14)  # measured 3.9e-16
         rot = np.cross([0.3, 1.0, -0.5], disc.targets - mesh.centroid).reshape(-1)
-        rel = np.abs(K @ rot + 0.5 * rot).max() / np.abs(rot).max()
-        assert rel < (3e-2 if level == 1 else 8e-3), (level, rel)
-    assert errs[1] < 5e-3 and errs[0] / errs[1] > 3.0, errs
+        rot_errs.append(np.abs(K @ rot + 0.5 * rot).max() / np.abs(rot).max())
+    assert abs(np.log2(rot_errs[0] / rot_errs[1]) - 2.0) < 0.2, rot_errs  # measured 1.87
+    assert rot_errs[1] < 6.5e-3, rot_errs  # measured 5.5e-3
+    assert abs(np.log2(errs[0] / errs[1]) - 3.0) < 0.2, errs  # measured 2.95
+    assert errs[1] < 1.8e-3, errs  # measured 1.54e-3
 
 
 def test_wall_point_source_is_a_no_slip_stokes_source():
@@ -82,17 +85,22 @@ def test_wall_point_source_is_a_no_slip_stokes_source():
         f = point_source(c, p, n, wall=True)[1]
         return np.einsum("qjk,qk,qj->q", g + g.transpose(0, 2, 1), n, n) - np.einsum("qj,qj->q", f, n)
 
-    g = gradient(pts, h)
-    assert np.abs(np.einsum("qkk->q", g)).max() < 1e-5
-    lap = sum((velocity(pts + h * e) - 2 * velocity(pts) + velocity(pts - h * e)) / h**2 for e in np.eye(3))
-    grad_p = np.stack([(pressure(pts + h * e) - pressure(pts - h * e)) / (2 * h) for e in np.eye(3)], axis=1)
-    assert np.abs(lap - grad_p).max() < 1e-4 * np.abs(lap).max()
+    # the residuals are the differences' O(h^2) alone: exact divergence-free Stokes flow
+    div, stokes = [], []
+    for step in (2 * h, h):
+        div.append(np.abs(np.einsum("qkk->q", gradient(pts, step))).max())
+        lap = sum((velocity(pts + step * e) - 2 * velocity(pts) + velocity(pts - step * e)) / step**2
+                  for e in np.eye(3))
+        grad_p = np.stack([(pressure(pts + step * e) - pressure(pts - step * e)) / (2 * step) for e in np.eye(3)], axis=1)
+        stokes.append(np.abs(lap - grad_p).max() / np.abs(lap).max())
+    assert abs(np.log2(div[0] / div[1]) - 2.0) < 0.02 and div[1] < 5e-6, div  # measured 2.000, 3.5e-6
+    assert abs(np.log2(stokes[0] / stokes[1]) - 2.0) < 0.03 and stokes[1] < 8e-6, stokes  # measured 2.011, 5.6e-6
     assert np.abs(point_source(c, np.array([[0.3, 0.5, 0.0], [-2.0, 1.0, 0.0]]), np.zeros((2, 3)), True)[0]).max() < 1e-15
     pts_, nrm, w = icosphere(3).transformed(translation=c).rule(8)
     for wall in (False, True):
         u, _ = point_source(c, pts_.reshape(-1, 3), nrm.reshape(-1, 3), wall)
         flux = np.sum(np.einsum("qk,qk->q", u, nrm.reshape(-1, 3)) * w.reshape(-1))
-        assert flux == pytest.approx(4 * np.pi, rel=1e-9)
+        assert flux == pytest.approx(4 * np.pi, rel=1e-13)  # measured 5.6e-16 (free), 0.0 (wall)
 
 
 def sphere_modes(x):
@@ -130,10 +138,15 @@ def mode_rates(model, fluid=None):
 
 
 #: measured relative errors of the relaxation rates, quadratic displacement with the fluid
-#: at linear density (strain, toroidal, breathing): level 1 3.4e-4, 4.7e-2, 2.3e-2;
-#: level 2 1.2e-3, 1.3e-2, 8.7e-3.  The shear (strain) mode, which sets the tank-treading
-#: shape, is exact to 1e-3; the others converge at O(h^2) with the linear density.
-RATE_ERRORS = {1: (3.4e-4, 4.7e-2, 2.3e-2), 2: (1.2e-3, 1.3e-2, 8.7e-3)}
+#: at linear density (strain, toroidal, breathing), all high: level 1 3.41e-4, 4.69e-2,
+#: 2.27e-2; level 2 1.19e-3, 1.25e-2, 8.67e-3 (level 3, not run: 4.0e-4, 3.2e-3, 2.5e-3).
+#: The shear (strain) mode, which sets the tank-treading shape, is within 1.2e-3 (level 1's
+#: is a cancellation); the others converge at O(h^2) with the linear density (breathing
+#: pre-asymptotic at levels 1-2: 2.6x, then 3.4x).
+RATE_ERRORS = {1: (3.41e-4, 4.69e-2, 2.27e-2), 2: (1.19e-3, 1.25e-2, 8.67e-3)}
+#: residual |u_dot - lambda u| / |lambda u|: level 1 5.1e-3, 1.04e-2, 9.9e-3; falls at O(h^3)
+#: (measured 3.09, 2.90, 2.97)
+RESIDUALS = {1: (5.1e-3, 1.04e-2, 9.9e-3)}
 
 
 def test_sphere_relaxation_rates_are_the_exact_ones_and_scale_with_1_over_ca(sphere_models):
@@ -142,25 +155,32 @@ def test_sphere_relaxation_rates_are_the_exact_ones_and_scale_with_1_over_ca(sph
     for k, name in enumerate(("strain", "toroidal", "breathing")):
         lam_ca, exact, resid = rates[0.05][name]
         for level, (lam, ex, res) in ((1, (lam_ca, exact, resid)), (2, fine[name])):
-            err = abs(lam / ex - 1)
+            err = lam / ex - 1
             measured = RATE_ERRORS[level][k]
-            assert 0.7 * measured < err < 1.3 * measured, (name, level, err)
-            assert res < 6e-2 if level == 1 else 3e-2, (name, level, res)  # an eigenvector, not just a quotient
-        assert rates[0.1][name][0] == pytest.approx(lam_ca, rel=1e-10)  # lambda Ca independent of Ca
-    # O(h^2) where it is not exact: toroidal 3.7x, breathing 2.6x per level
-    assert abs(rates[0.05]["toroidal"][0] / -0.25 - 1) / abs(fine["toroidal"][0] / -0.25 - 1) > 3.0
+            assert 0.95 * measured < err < 1.05 * measured, (name, level, err)
+        # an eigenvector, not just a quotient: the residual falls at O(h^3)
+        assert 0.9 * RESIDUALS[1][k] < resid < 1.1 * RESIDUALS[1][k], (name, resid)
+        assert abs(np.log2(resid / fine[name][2]) - 3.0) < 0.15, (name, resid, fine[name][2])
+        assert rates[0.1][name][0] == pytest.approx(lam_ca, rel=1e-14)  # lambda Ca independent of Ca; measured 0.0
+    # O(h^2) where it is not exact: toroidal 3.74x per level (order 1.90; 1.97 at levels 2-3)
+    order = np.log2(abs(rates[0.05]["toroidal"][0] / -0.25 - 1) / abs(fine["toroidal"][0] / -0.25 - 1))
+    assert abs(order - 2.0) < 0.15, order
 
 
 def test_relaxation_rates_converge_with_linear_elements():
-    """Linear displacement and velocity, levels 1 and 2: the errors fall at O(h^2)."""
+    """Linear displacement and velocity, levels 1 and 2: the strain and toroidal errors
+    fall at O(h^2) (toroidal pre-asymptotic: order 1.60 here, a regression value; 1.89 at
+    levels 2-3); the
+    breathing rate is within 4e-4 (-7.8e-5, +3.8e-4; 1.4e-4 at level 3)."""
     errs = []
     for level in (1, 2):
         model = DeformationModel(elastic_compliance(icosphere(level), NU, order=1), 20.0)
         errs.append([abs(lam / exact - 1) for lam, exact, _ in mode_rates(model).values()])
     errs = np.array(errs)
-    assert errs[1, :2].max() < 4e-2, errs
-    assert (errs[0, :2] / errs[1, :2]).min() > 2.5, errs  # strain and toroidal; breathing is exact to 1e-3
-    assert errs[:, 2].max() < 1e-3, errs
+    orders = np.log2(errs[0, :2] / errs[1, :2])
+    assert abs(orders[0] - 2.0) < 0.15 and abs(orders[1] - 1.6) < 0.1, orders  # measured 2.09, 1.60
+    assert errs[1, 0] < 8e-3 and errs[1, 1] < 4e-2, errs  # measured 6.5e-3, 3.46e-2
+    assert 2e-4 < errs[:, 2].max() < 6e-4, errs  # measured 3.8e-4
 
 
 def test_largest_stable_dt_is_set_by_the_breathing_mode_and_scales_with_ca(sphere_models):
@@ -168,29 +188,37 @@ def test_largest_stable_dt_is_set_by_the_breathing_mode_and_scales_with_ca(spher
     small = DeformationModel(elastic_compliance(icosphere(1), NU, order=1), 20.0)
     u0 = np.zeros_like(small.body.nodes)
     ev = small.spectrum(np.zeros(3), np.eye(3), u0)
-    assert ev.real.max() < 1e-8 * np.abs(ev).max()
-    assert np.abs(ev.imag).max() < 1e-2 * np.abs(ev).max()
+    rho = np.abs(ev).max()
+    # the six rigid modes are the gauge: zero to round-off (measured 9e-15 of 33.6); every
+    # other decays (the slowest at -6.10 = -0.18 rho)
+    assert np.sum(np.abs(ev) < 1e-12 * rho) == 6
+    assert ev.real.max() < 1e-13 * rho and ev[np.abs(ev) > 1e-12 * rho].real.max() < -0.1 * rho
+    assert np.abs(ev.imag).max() < 1e-12 * rho  # measured 0.0: a real spectrum
     top = small.spectrum(np.zeros(3), np.eye(3), u0, count=8)  # Arnoldi = dense where it matters
-    assert np.abs(top).max() == pytest.approx(np.abs(ev).max(), rel=1e-8)
+    assert np.abs(top).max() == pytest.approx(rho, rel=1e-12)  # measured 4.4e-16
     for s in SCHEMES:
-        assert largest_stable_dt(top, s) == pytest.approx(largest_stable_dt(ev, s), rel=1e-8)
+        assert largest_stable_dt(top, s) == pytest.approx(largest_stable_dt(ev, s), rel=1e-12)
     dts = {}
     fluid = sphere_models[0.05].fluid(sphere_models[0.05].body)  # the same shape for both
     for Ca, m in sphere_models.items():
         ev = m.spectrum(np.zeros(3), np.eye(3), np.zeros_like(m.body.nodes), count=8, fluid=fluid)
-        assert np.all(ev.real < 0) and np.abs(ev.imag).max() < 1e-2 * np.abs(ev).max()
+        assert np.all(ev.real < 0) and np.abs(ev.imag).max() < 1e-12 * np.abs(ev).max()  # measured 0.0
         rho = np.abs(ev).max()
-        # the stiffest mode is the breathing one, -3K/(4 mu): 3.27% high at level 1 (measured;
-        # the linear density's O(h^2), see RATE_ERRORS)
-        assert 1.030 < rho * Ca / ((1 + NU) / (2 * (1 - 2 * NU))) < 1.036
+        # the stiffest mode is the breathing one, -3K/(4 mu): 3.27% high at level 1 (measured
+        # 1.032715; the linear density's O(h^2): its eigenvalue, above the exact mode's quotient)
+        assert 1.0325 < rho * Ca / ((1 + NU) / (2 * (1 - 2 * NU))) < 1.0329
         dts[Ca] = {s: largest_stable_dt(ev, s) for s in SCHEMES}
         assert m.largest_stable_dt(np.zeros(3), np.eye(3), np.zeros_like(m.body.nodes), fluid=fluid) == \
-            pytest.approx(dts[Ca]["euler"], rel=1e-6)
-        assert dts[Ca]["euler"] == pytest.approx(2 / rho, rel=1e-6)
-        assert dts[Ca]["ab2"] == pytest.approx(1 / rho, rel=1e-6)
-        assert dts[Ca]["rk2"] == pytest.approx(2 / rho, rel=1e-6)
+            pytest.approx(dts[Ca]["euler"], rel=1e-14)  # measured 2.2e-16
+        # on the negative real axis; the bisection stops within 1e-12 of |amplification| = 1
+        assert dts[Ca]["euler"] == pytest.approx(2 / rho, rel=5e-12)  # measured 5.0e-13
+        assert dts[Ca]["ab2"] == pytest.approx(1 / rho, rel=5e-12)  # measured 7.5e-13
+        assert dts[Ca]["rk2"] == pytest.approx(2 / rho, rel=5e-12)  # measured 5.0e-13
     for s in SCHEMES:
-        assert dts[0.1][s] == pytest.approx(2 * dts[0.05][s], rel=1e-8)
+        if SCHEMES[s].implicit:  # no step limit
+            assert dts[0.05][s] == dts[0.1][s] == np.inf, s
+        else:
+            assert dts[0.1][s] == pytest.approx(2 * dts[0.05][s], rel=1e-13)  # measured 4.4e-16
 
 
 def test_the_papers_steady_state_is_the_small_ca_limit_of_the_coupled_model():
@@ -200,7 +228,7 @@ def test_the_papers_steady_state_is_the_small_ca_limit_of_the_coupled_model():
     body = icosphere(1)
     ec = elastic_compliance(body, NU)
     f = RigidBodySolver(body).mobility().traction  # at the corners: the coupling's own traction space
-    ratios = []
+    ratios, turn = [], []
     for Ca in (0.01, 0.04):
         m = DeformationModel(ec, 1.0 / Ca)
         u, _ = ec.displacement(f, shear_modulus=1.0 / Ca)
@@ -209,12 +237,15 @@ def test_the_papers_steady_state_is_the_small_ca_limit_of_the_coupled_model():
         ratios.append(np.abs(steady.displacement_rate).max() / np.abs(start.displacement_rate).max())
         # Omega = 1/2 to the O(h^2) of fitting the rigid part at the corners: 2.08e-2 at level 1
         # (measured; 5.6e-3, 1.4e-3 at levels 2, 3), unchanged by the steady deformation
-        assert 0.0200 < steady.angular_velocity[1] / 0.5 - 1 < 0.0215, steady.angular_velocity
-        assert steady.angular_velocity[1] == pytest.approx(start.angular_velocity[1], abs=1e-5)
-        np.testing.assert_allclose(steady.angular_velocity[[0, 2]], 0.0, atol=1e-8)
-        np.testing.assert_allclose(steady.velocity, 0.0, atol=1e-8)
-    # measured 5.84e-3 and 2.31e-2: the residual rate is O(Ca)
-    assert 0.005 < ratios[0] < 0.007 and ratios[1] / ratios[0] == pytest.approx(4.0, rel=0.02), ratios
+        assert 0.0205 < steady.angular_velocity[1] / 0.5 - 1 < 0.0210, steady.angular_velocity  # measured 2.075e-2
+        turn.append(abs(steady.angular_velocity[1] - start.angular_velocity[1]))
+        # zero by symmetry; the level-1 mesh's asymmetry, in proportion to Ca (measured 6.5e-8 Ca, 7.6e-8 Ca)
+        assert 3e-8 * Ca < np.abs(steady.angular_velocity[[0, 2]]).max() < 1.5e-7 * Ca, steady.angular_velocity
+        assert 3e-8 * Ca < np.abs(steady.velocity).max() < 1.5e-7 * Ca, steady.velocity
+    # the deformation changes the turning rate at O(Ca^2): measured 1.3e-7, 2.4e-6 (order 2.08)
+    assert abs(np.log(turn[1] / turn[0]) / np.log(4.0) - 2.0) < 0.15 and turn[1] < 3e-6, turn
+    # measured 5.84e-3 and 2.31e-2: the residual rate is O(Ca) (ratio 3.96)
+    assert 0.0055 < ratios[0] < 0.0062 and ratios[1] / ratios[0] == pytest.approx(4.0, rel=0.02), ratios
 
 
 def test_the_wall_slows_the_breathing_mode_and_the_unbounded_rate_returns_far_from_it(sphere_models):
@@ -229,13 +260,18 @@ def test_the_wall_slows_the_breathing_mode_and_the_unbounded_rate_returns_far_fr
     for h in (1.5, 10.0):
         c = np.array([0.0, 0.0, h])
         ev = m.spectrum(c, np.eye(3), u0, count=8)
-        assert np.all(ev.real < 0) and np.abs(ev.imag).max() < 1e-2 * np.abs(ev).max()
+        assert np.all(ev.real < 0) and np.abs(ev.imag).max() < 1e-12 * np.abs(ev).max()  # measured 0.0
         rho[h] = np.abs(ev).max() * Ca
-        assert largest_stable_dt(ev, "euler") == pytest.approx(2 * Ca / rho[h], rel=1e-6)
-    # level 1: 1.5806 at h = 1.5, 1.6777 at h = 10 (measured), the free value 1.6782 there
-    # (3.27% above the exact one at this level, see RATE_ERRORS)
-    free_l1 = 1.0327 * free
-    assert 0.93 * free_l1 < rho[1.5] < 0.95 * free_l1, rho
-    assert rho[10.0] == pytest.approx(free_l1, rel=1e-3), rho
+        assert largest_stable_dt(ev, "euler") == pytest.approx(2 * Ca / rho[h], rel=5e-12)  # measured 5.0e-13
+    # level 1: 1.5806 at h = 1.5, 1.6777 at h = 10 (measured), the free value 1.67816
+    # (3.27% above the exact one at this level, see test_largest_stable_dt_...)
+    free_l1 = 1.032715 * free
+    assert 0.940 < rho[1.5] / free_l1 < 0.944, rho  # measured 0.9419: 5.8% slower at gap 0.5
+    assert 1.5e-4 < 1 - rho[10.0] / free_l1 < 4e-4, rho  # measured 2.5e-4: the wall's remaining effect
+    # Zero elastic traction (u = 0): a free surface, whose stresslet is of the opposite sign
+    # to a rigid sphere's (+5/3 against -5/2 a^3 E), so its wall image pushes it ahead of the
+    # flow: (U - h) h^2 -> +5/24 a^3 far away (measured 0.203 at h = 6, level 3).  At
+    # h = 1.5, level 1: U / h = 1.0371, 2 Omega = 1.0538; regression values (bemsweep 0.1.0,
+    # 2026-12; 1.0382, 1.0345 at level 3)
     r = m.rate(np.array([0.0, 0.0, 1.5]), np.eye(3), u0)
-    assert r.velocity[0] > 0 and r.angular_velocity[1] > 0  # carried and turned by the shear
+    assert 1.036 < r.velocity[0] / 1.5 < 1.038 and 1.053 < 2 * r.angular_velocity[1] < 1.055, r

@@ -34,6 +34,7 @@ def synthetic(scene, *args, **kwargs):
         theta = 20.0 * t if tumbles else 10.0 * math.sin(2 * math.pi * t / 5.0)
         for name in ("centroid", "velocity", "angular_velocity"):
             getattr(rec, name).append(np.zeros(3))
+        rec.stresslet.append(np.zeros((3, 3)))
         for name, value in (("time", t), ("inclination", theta), ("taylor_deformation", 0.1), ("volume", 4.19),
                             ("material_angle", 0.0), ("gap", np.nan), ("contraction", np.nan),
                             ("traction_imbalance", 0.0), ("max_strain", 0.01), ("shape_iterations", 0.0)):

@@ -6,6 +6,7 @@ import numpy as np
 import xarray as xr
 
 from bemsweep.classify import REGIMES
+from bemsweep.observables import PHASE_FIELDS
 from bemsweep.sweep.config import TransitionSpec, point_id
 from bemsweep.sweep.strategy import Bisection, Results
 from bemsweep.trajectory import toml_dumps, provenance
@@ -32,29 +33,24 @@ def build_phase(config, store, **classifier_options):
     shape = config.shape
     regime = np.zeros(shape, dtype=np.int8)
     status = np.zeros(shape, dtype=np.int8)
-    fields = {k: np.full(shape, np.nan) for k in FIELDS}
+    values = {k: np.full(shape, np.nan) for k in VALUE_ATTRS}
     reasons = np.full(shape, "", dtype=object)
-    strain = np.full(shape, np.nan)
     for idx, scene in config.points():
         found = _point(results, point_id(scene))
         if found is None:
             reasons[idx] = "not run"
             continue
-        status[idx], c, strain[idx] = found
-        regime[idx] = c.regime_code
-        for k in FIELDS:
-            fields[k][idx] = getattr(c, k)
-        reasons[idx] = c.reason
+        status[idx], regime[idx], reasons[idx], point_values = found
+        for k, v in point_values.items():
+            values[k][idx] = v
     dims = [a.name for a in config.axes]
     coords = {a.name: _axis_coord(a, a.values) for a in config.axes}
     data = {
         "regime": (dims, regime, REGIME_ATTRS),
         "status": (dims, status, STATUS_ATTRS),
         "reason": (dims, reasons.astype(str), {"long_name": "why a point is unclassified, failed or an error"}),
+        **{k: (dims, v, VALUE_ATTRS[k]) for k, v in values.items()},
     }
-    for k, (units, long_name) in FIELDS.items():
-        data[k] = (dims, fields[k], {"units": units, "long_name": long_name})
-    data["max_strain"] = (dims, strain, {"units": "1", "long_name": "largest element-edge strain of the run"})
     ds = xr.Dataset(data, coords=coords)
     spec = config.transition or _grid_transition(config)
     refinement = None
@@ -75,6 +71,21 @@ def build_phase(config, store, **classifier_options):
     return ds, refinement
 
 
+def _value_attrs():
+    """Every per-point number: the classifier's (FIELDS), then the observables' phase
+    fields, each period mean with its spread."""
+    out = {k: {"units": units, "long_name": long_name} for k, (units, long_name) in FIELDS.items()}
+    for name, f in PHASE_FIELDS.items():
+        out[name] = {"units": f.units, "long_name": f.long_name}
+        if f.reduce == "period_mean":
+            out[f"{name}_spread"] = {"units": f.units, "long_name": f"spread of {name} over the periods "
+                                                                   "(standard deviation of the period means)"}
+    return out
+
+
+VALUE_ATTRS = _value_attrs()
+
+
 REGIME_ATTRS = {"long_name": "flow regime", "units": "1", "flag_values": np.arange(len(REGIMES), dtype=np.int8),
                 "flag_meanings": " ".join(REGIMES)}
 STATUS_ATTRS = {"long_name": "run status", "units": "1", "flag_values": np.arange(len(STATUS), dtype=np.int8),
@@ -82,12 +93,17 @@ STATUS_ATTRS = {"long_name": "run status", "units": "1", "flag_values": np.arang
 
 
 def _point(results, pid):
-    """(status code, classification, max strain) of a point's record; None without one."""
+    """(status code, regime code, reason, {value name: value}) of a point's record; None without one."""
     found = results.summary(pid)
     if found is None:
         return None
-    run_status, c, strain = found
-    return STATUS.index(run_status if run_status in STATUS[1:] else "failed"), c, strain
+    run_status, c, reduced = found
+    values = {k: getattr(c, k) for k in FIELDS}
+    for name, (value, spread) in reduced.items():
+        values[name] = value
+        if f"{name}_spread" in VALUE_ATTRS:
+            values[f"{name}_spread"] = spread
+    return STATUS.index(run_status if run_status in STATUS[1:] else "failed"), c.regime_code, c.reason, values
 
 
 def _axis_coord(axis, values):
@@ -144,17 +160,16 @@ def _refinement(config, spec, brackets, results):
             rows.append((b.index, value, pid, _point(results, pid)))
     n = len(rows)
     others = [a for a in config.axes if a.key != spec.axis]
-    data = {a.name: ("points", np.array([a.values[idx[i]] for idx, *_ in rows] if n else [], dtype=float),
+    data = {a.name: ("points", np.array([a.values[idx[i]] for idx, *_ in rows]) if n else np.array([], float),
                      _axis_coord(a, ())[2]) for i, a in enumerate(others)}
     axis = next(a for a in config.axes if a.key == spec.axis)
     data[axis.name] = ("points", np.array([v for _, v, *_ in rows], dtype=float), _axis_coord(axis, ())[2])
     data["point_id"] = ("points", np.array([pid for _, _, pid, _ in rows], dtype=str),
                         {"long_name": "the point's record: runs/<point_id>.nc"})
-    data["regime"] = ("points", np.array([f[1].regime_code for *_, f in rows], dtype=np.int8), REGIME_ATTRS)
+    data["regime"] = ("points", np.array([f[1] for *_, f in rows], dtype=np.int8), REGIME_ATTRS)
     data["status"] = ("points", np.array([f[0] for *_, f in rows], dtype=np.int8), STATUS_ATTRS)
-    for k, (units, long_name) in FIELDS.items():
-        data[k] = ("points", np.array([getattr(f[1], k) for *_, f in rows], dtype=float),
-                   {"units": units, "long_name": long_name})
-    data["reason"] = ("points", np.array([f[1].reason for *_, f in rows], dtype=str),
+    for k, attrs in VALUE_ATTRS.items():
+        data[k] = ("points", np.array([f[3][k] for *_, f in rows], dtype=float), attrs)
+    data["reason"] = ("points", np.array([f[2] for *_, f in rows], dtype=str),
                       {"long_name": "why a point is unclassified, failed or an error"})
     return xr.Dataset(data)

@@ -19,8 +19,9 @@ from typing import Protocol
 
 import numpy as np
 
-from bemsweep.classify import classify_regime
+from bemsweep.classify import ClassifierOptions, classify_regime
 from bemsweep.errors import InputError
+from bemsweep.observables import PHASE_FIELDS, reduce_field
 from bemsweep.sweep.config import point_id, scene_at
 
 #: refinement values are rounded to this many decimals (stable point ids)
@@ -52,13 +53,16 @@ class Results:
         return status is None or (self.rerun and (status == "error" or (status == "failed" and self.retry_failed)))
 
     def summary(self, pid):
-        """(run status, classification, max strain) of the point's record; None while it needs a run."""
+        """(run status, classification, {phase field: (value, spread)}) of the point's
+        record (bemsweep.observables.PHASE_FIELDS); None while it needs a run."""
         if pid not in self._read:
             if self.needs_run(pid):
                 return None
             ds = self.store.read(pid)
-            self._read[pid] = (ds.attrs.get("status", "failed"), classify_regime(ds, **self.options),
-                               ds.attrs.get("max_strain", np.nan))
+            c = classify_regime(ds, **self.options)
+            transient = self.options.get("transient", ClassifierOptions.transient)
+            self._read[pid] = (ds.attrs.get("status", "failed"), c,
+                               {name: reduce_field(f, ds, c, transient) for name, f in PHASE_FIELDS.items()})
         return self._read[pid]
 
     def classification(self, pid):

@@ -1,0 +1,143 @@
+"""Observables: what a run records at every step, declared once.
+
+An :class:`Observable` names a per-step quantity (its dimensions past time, units, long
+name), says how to read it off a :class:`Step`, and lists the :class:`PhaseField` it
+reduces to in phase.nc.  The dynamics records every one (:class:`Record`), the
+trajectory dataset writes them (``bemsweep.trajectory``), and the sweep's phase dataset
+reduces them (``bemsweep.sweep.phase``): a new observable is one more entry in
+:data:`OBSERVABLES`.
+"""
+
+from dataclasses import dataclass, field, make_dataclass
+from typing import Callable
+
+import numpy as np
+
+from bemsweep.classify import period_means
+from bemsweep.geometry.metrics import max_edge_strain
+
+#: the coordinates of the dimensions an observable may have past time
+DIMENSIONS = {"component": ("x", "y", "z"), "component_2": ("x", "y", "z")}
+
+
+@dataclass(frozen=True)
+class Step:
+    """What one recorded step offers its observables."""
+
+    model: object  # bemsweep.dynamics.ParticleModel
+    state: object  # bemsweep.dynamics.State
+    rates: object  # bemsweep.dynamics.Rates
+    mesh: object  # the lab-frame surface
+    volume: float
+    inclination: float  # degrees, unwrapped
+    deformation: float  # Taylor D
+    material_angle: float  # degrees, unwrapped
+    gap: float
+    contraction: float
+    imbalance: float
+    shape_iterations: int
+
+
+@dataclass(frozen=True)
+class PhaseField:
+    """A number per sweep point in phase.nc, reduced from a trajectory ``series``:
+    "max" over the run, or "period_mean": the mean over whole periods after the
+    transient (the late half of the judged window when steady), with ``<name>_spread``
+    beside it (the standard deviation of the per-period means; the half range when steady)."""
+
+    name: str
+    units: str
+    long_name: str
+    series: Callable  # trajectory dataset -> (time,) array
+    reduce: str = "period_mean"
+
+
+@dataclass(frozen=True)
+class Observable:
+    name: str
+    dims: tuple  # past time, from DIMENSIONS
+    units: str
+    long_name: str
+    value: Callable  # Step -> value
+    phase: tuple = ()
+
+
+def _particle_stress(component):
+    """A stresslet combination over the particle volume, per step (units mu gammadot)."""
+    def series(ds):
+        if "stresslet" not in ds:  # a record from before the stresslet was recorded
+            return np.full(ds.sizes["time"], np.nan)
+        return component(ds["stresslet"].values) / ds["volume"].values
+
+    return series
+
+
+_STRESSLET_NOTE = "particle stresslet over mu gammadot V_p (above a wall: the particle's, not a suspension's)"
+
+OBSERVABLES = {o.name: o for o in (
+    Observable("centroid", ("component",), "a", "centroid position", lambda s: s.state.centroid),
+    Observable("velocity", ("component",), "gammadot a", "centroid velocity", lambda s: s.rates.velocity),
+    Observable("angular_velocity", ("component",), "gammadot", "angular velocity of the rigid-body motion",
+               lambda s: s.rates.angular_velocity),
+    Observable("inclination", (), "degree", "major axis of the shear-plane section from +x toward +z, unwrapped",
+               lambda s: s.inclination),
+    Observable("taylor_deformation", (), "1", "Taylor deformation (L - B) / (L + B) in the shear plane",
+               lambda s: s.deformation),
+    Observable("volume", (), "a3", "particle volume", lambda s: s.volume),
+    Observable("material_angle", (), "degree", "material rotation: body x axis in the x-z plane, unwrapped",
+               lambda s: s.material_angle),
+    Observable("gap", (), "a", "lowest surface point above the wall z = 0 (NaN without a wall)", lambda s: s.gap),
+    Observable("contraction", (), "1", "contraction factor of the shape update (NaN: not measured at this step)",
+               lambda s: s.contraction),
+    Observable("traction_imbalance", (), "1",
+               "relative net force/torque removed from the traction before the elastic solve", lambda s: s.imbalance),
+    Observable("max_strain", (), "1", "largest relative length change of an element edge (elastic displacement)",
+               lambda s: max_edge_strain(s.model.body, s.state.displacement) if s.model.ca else 0.0,
+               phase=(PhaseField("max_strain", "1", "largest element-edge strain of the run",
+                                 lambda ds: ds["max_strain"].values, "max"),)),
+    Observable("shape_iterations", (), "1", "updates of the shape's fixed point in the step to this time "
+                                            "(0: the lagged update)", lambda s: s.shape_iterations),
+    Observable("stresslet", ("component", "component_2"), "mu gammadot a3",
+               "particle stresslet S, traceless: int sym(x t) - mu (u n + n u) dS about the centroid, "
+               "u the surface velocity the fluid sees",
+               lambda s: s.rates.stresslet,
+               phase=(PhaseField("intrinsic_viscosity", "1", f"S_xz: {_STRESSLET_NOTE}; the intrinsic viscosity "
+                                 "[eta] in unbounded flow", _particle_stress(lambda S: S[:, 0, 2])),
+                      PhaseField("normal_stress_1", "1", f"S_xx - S_zz: {_STRESSLET_NOTE}; N1 per volume fraction",
+                                 _particle_stress(lambda S: S[:, 0, 0] - S[:, 2, 2])),
+                      PhaseField("normal_stress_2", "1", f"S_zz - S_yy: {_STRESSLET_NOTE}; N2 per volume fraction",
+                                 _particle_stress(lambda S: S[:, 2, 2] - S[:, 1, 1])))),
+)}
+
+PHASE_FIELDS = {f.name: f for o in OBSERVABLES.values() for f in o.phase}
+
+
+def record(rec, step):
+    """Append every observable of ``step`` (and its time) to the :class:`Record` ``rec``."""
+    rec.time.append(np.array(step.state.time, dtype=float))
+    for o in OBSERVABLES.values():
+        getattr(rec, o.name).append(np.array(o.value(step), dtype=float))
+
+
+Record = make_dataclass("Record", [("time", list, field(default_factory=list))]
+                        + [(name, list, field(default_factory=list)) for name in OBSERVABLES],
+                        namespace={"empty": classmethod(lambda cls: cls()),
+                                   "__doc__": "Per-step values, one list per observable (and the time)."})
+
+
+def reduce_field(f, ds, classification, transient):
+    """(value, spread) of the phase field ``f`` for one trajectory and its classification."""
+    t = ds["time"].values
+    if t.size == 0:
+        return np.nan, np.nan
+    y = f.series(ds)
+    if f.reduce == "max":
+        return float(np.max(y)), np.nan
+    start = t[0] + transient * (t[-1] - t[0])
+    if classification.regime == "tank_treading":
+        late = y[t >= 0.5 * (start + t[-1])]
+        return float(late.mean()), float(np.ptp(late) / 2)
+    means, _ = period_means(t, y, classification.period, start)
+    if not len(means):
+        return np.nan, np.nan
+    return float(means.mean()), (float(means.std()) if len(means) > 1 else np.nan)
