@@ -223,17 +223,19 @@ def run(config_file, out, jobs, scheduler, retry_failed, update, quiet, dry_run)
 @cli.command()
 @click.argument("file", type=click.Path(exists=True, dir_okay=False))
 @click.option("--output", "-o", type=click.Path(dir_okay=False), default=None,
-              help="image, PNG or PDF  [default: phase.png; none if --animate is given without -o]")
+              help="image, PNG or PDF  [default: phase.png; none if --animate or --rheology is given without -o]")
 @click.option("--animate", type=click.Path(dir_okay=False), default=None,
               help="GIF of the outline over time (a trajectory only)")
-def plot(file, output, animate):
+@click.option("--rheology", type=click.Path(dir_okay=False), default=None,
+              help="image of [eta], N1 and N2 against Ca (a phase dataset only)")
+def plot(file, output, animate, rheology):
     """Plot FILE: a phase dataset (the regime map with the located transition and its
     bracket) or a trajectory (theta, D and the gap over time, the outline in the x-z plane)."""
     from bemsweep.plotting import plot_file
 
-    if output is None and animate is None:
+    if output is None and animate is None and rheology is None:
         output = "phase.png"
-    for path in plot_file(file, output, animate):
+    for path in plot_file(file, output, animate, rheology):
         click.echo(path)
 
 

@@ -1,6 +1,8 @@
 """Plots of the outputs: the regime map of a phase dataset with the located transition, and
 a trajectory's inclination, deformation, gap and outline in the shear plane (a still or a GIF)."""
 
+import tomllib
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -23,9 +25,10 @@ LABELS = {"aspect_ratio": "aspect ratio r = minor/major axis",
 DPI = 150
 
 
-def plot_file(path, output, animate=None):
+def plot_file(path, output, animate=None, rheology=None):
     """Plot the phase dataset or trajectory in ``path``: the still to ``output`` (if given),
-    a trajectory's animation to ``animate`` (if given).  Returns the paths written."""
+    a trajectory's animation to ``animate``, a phase dataset's [eta], N1, N2 to
+    ``rheology`` (if given).  Returns the paths written."""
     try:
         from bemsweep.trajectory import read_dataset
 
@@ -35,6 +38,11 @@ def plot_file(path, output, animate=None):
     except (OSError, ValueError) as exc:
         raise InputError(f"{path}: not a readable NetCDF file ({exc})") from None
     written = []
+    if rheology:
+        if "intrinsic_viscosity" not in ds or "regime" not in ds:
+            raise InputError(f"--rheology: {path} is not a phase dataset with intrinsic_viscosity (rebuild an "
+                             "older sweep's phase.nc with bemsweep classify DIR)")
+        written.append(plot_rheology(ds, rheology))
     if "time" in ds.dims and "inclination" in ds:
         if output:
             written.append(plot_trajectory(ds, output))
@@ -44,8 +52,68 @@ def plot_file(path, output, animate=None):
     if "regime" in ds:
         if animate:
             raise InputError(f"--animate: {path} is a phase dataset; only a trajectory can be animated")
-        return [plot_phase(ds, output, refinement=_refinement(path))] if output else []
+        return written + ([plot_phase(ds, output, refinement=_refinement(path))] if output else [])
     raise InputError(f"{path}: neither a phase dataset (no 'regime') nor a trajectory (no 'time' and 'inclination')")
+
+
+# ---- the rheology --------------------------------------------------------------------------
+
+RHEOLOGY = (("intrinsic_viscosity", "[η] = S_xz / (μγ̇V)"), ("normal_stress_1", "N₁ = (S_xx − S_zz) / (μγ̇V)"),
+            ("normal_stress_2", "N₂ = (S_zz − S_yy) / (μγ̇V)"))
+
+
+def plot_rheology(ds, out):
+    """Write [eta], N1 and N2 of a phase dataset against Ca to ``out`` (:func:`_rheology_figure`)."""
+    fig, _ = _rheology_figure(ds)
+    return _save(fig, out)
+
+
+def _rheology_figure(ds):
+    """[eta], N1 and N2 against Ca (or the first axis), one line per combination of the
+    other axes, the spread over the periods as error bars, markers by regime; beside them
+    the sphere's small-Ca theory (docs/theory.md section 8): [eta] = 5/2, and N1 = 25 Ca / 2
+    where the config has the full coupling."""
+    dims = list(ds["regime"].dims)
+    x = "capillary_number" if "capillary_number" in dims else dims[0]
+    others = [d for d in dims if d != x]
+    lines = list(np.ndindex(*(ds.sizes[d] for d in others)))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), constrained_layout=True)
+    xs = ds[x].values.astype(float)
+    for k, at in enumerate(lines):
+        sel = ds.isel(dict(zip(others, at)))
+        label = ", ".join(_value(ds, d, sel[d].values) for d in others) or None
+        colour = f"C{k % 10}"
+        for ax, (name, _) in zip(axes, RHEOLOGY):
+            y, err = sel[name].values, sel[f"{name}_spread"].values if f"{name}_spread" in sel else None
+            ax.errorbar(xs, y, yerr=err, color=colour, lw=1.2, capsize=2, label=label)
+            for code, regime in enumerate(REGIMES):
+                hit = sel["regime"].values == code
+                ax.plot(xs[hit], y[hit], ls="none", marker=MARKERS[regime], color=colour, mec="k", mew=0.4, ms=5)
+    if x == "capillary_number":
+        ca = np.linspace(0.0, xs.max(), 50)
+        axes[0].plot(ca, np.full_like(ca, 2.5), "k:", lw=1, label="sphere, Ca → 0: 5/2 (Einstein)")
+        if _config(ds).get("effects", {}).get("deformation_velocity") is True:
+            axes[1].plot(ca, 12.5 * ca, "k:", lw=1, label="elastic sphere, small Ca: 25 Ca / 2")
+    for ax, (name, title) in zip(axes, RHEOLOGY):
+        ax.set_xlabel(_label(ds, x))
+        ax.set_title(title, fontsize=10)
+    for ax in axes[1:]:  # the normal stress differences of a rigid particle average to zero
+        ax.axhline(0.0, color="0.8", lw=0.6, zorder=0)
+    axes[0].legend(fontsize=7, loc="best")
+    if len(axes[1].get_legend_handles_labels()[0]) > len(lines):
+        axes[1].legend(axes[1].get_legend_handles_labels()[0][-1:], axes[1].get_legend_handles_labels()[1][-1:],
+                       fontsize=7)
+    fig.suptitle("particle stresslet per volume, averaged over whole periods (markers: regime; bars: spread)",
+                 fontsize=10)
+    return fig, axes
+
+
+def _config(ds):
+    """The sweep config a phase dataset was made from (its ``config`` attribute), or {}."""
+    try:
+        return tomllib.loads(ds.attrs.get("config", ""))
+    except tomllib.TOMLDecodeError:
+        return {}
 
 
 def _refinement(path):

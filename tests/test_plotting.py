@@ -11,8 +11,8 @@ from PIL import Image
 
 from bemsweep.classify import REGIMES
 from bemsweep.cli import main
-from bemsweep.plotting import (COLOURS, DPI, _ellipse, _phase_figure, _trajectory_figure, animate_trajectory,
-                               plot_file, plot_phase, plot_trajectory)
+from bemsweep.plotting import (COLOURS, DPI, _ellipse, _phase_figure, _rheology_figure, _trajectory_figure,
+                               animate_trajectory, plot_file, plot_phase, plot_trajectory)
 
 TUMBLE, TREMBLE = REGIMES.index("tumbling"), REGIMES.index("trembling")
 
@@ -239,3 +239,38 @@ def test_plot_command(tmp_path, monkeypatch, capsys):
         assert exc.value.code == 2 and err.startswith("bemsweep: error:") and err.count("\n") == 1
         assert "Traceback" not in err and all(w in err for w in words)
     assert not (tmp_path / "p.gif").exists()
+
+
+def test_rheology_plot_draws_each_line_with_its_spread_and_the_small_ca_theory(tmp_path, capsys):
+    """[eta], N1, N2 against Ca, one line per aspect ratio with the spread as error bars;
+    with the full coupling in the config, the small-Ca sphere theory 25 Ca / 2 beside N1."""
+    ds = phase_dataset(heights=None)
+    ca = ds.capillary_number.values
+    shape = ds.regime.shape  # (aspect_ratio, capillary_number)
+    names = ("intrinsic_viscosity", "normal_stress_1", "normal_stress_2")
+    for k, name in enumerate(names):
+        ds[name] = (ds.regime.dims, 2.5 * (k == 0) + (k + 1) * ca * (1 + np.arange(shape[0]))[:, None])
+        ds[f"{name}_spread"] = (ds.regime.dims, np.full(shape, 0.01))
+    ds.attrs["config"] = "[effects]\ndeformation_velocity = true\n"
+    fig, axes = _rheology_figure(ds)
+    for ax, name in zip(axes, names):
+        drawn = [c for c in ax.containers if c.get_label().startswith("aspect_ratio = ")]
+        assert len(drawn) == shape[0]  # one line per aspect ratio, its values as given, with bars
+        for i, bars in enumerate(drawn):
+            np.testing.assert_allclose(bars.lines[0].get_ydata(), ds[name].values[i])
+            assert bars.has_yerr
+    theory = {line.get_label(): line for line in axes[1].get_lines()}["elastic sphere, small Ca: 25 Ca / 2"]
+    np.testing.assert_allclose(theory.get_ydata(), 12.5 * np.asarray(theory.get_xdata()))
+    plt.close(fig)
+    path = tmp_path / "phase.nc"
+    ds.to_netcdf(path)
+    main(["plot", str(path), "--rheology", str(tmp_path / "r.png")])  # the rheology alone
+    assert capsys.readouterr().out.split() == [str(tmp_path / "r.png")] and not (tmp_path / "phase.png").exists()
+    image = mpimg.imread(tmp_path / "r.png")
+    assert image.shape[1] > 2.5 * image.shape[0]  # three panels side by side
+    traj = tmp_path / "traj.nc"
+    trajectory(n=11).to_netcdf(traj)
+    with pytest.raises(SystemExit) as exc:  # a trajectory has no rheology per point
+        main(["plot", str(traj), "--rheology", str(tmp_path / "x.png")])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "--rheology" in err and err.count("\n") == 1 and not (tmp_path / "x.png").exists()

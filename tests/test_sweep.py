@@ -235,3 +235,13 @@ dt = 0.1
         mean_vz = np.trapezoid(vz[window], t[window]) / (t[window][-1] - t[window][0])
         assert float(ph.height_drift[i]) == pytest.approx(mean_vz, rel=0.03)
         assert float(ph.height_drift[i]) < 0  # the split drifts toward the wall (docs/theory.md section 1)
+        # the stresslet's period means, by the trapezoid rule over the same whole periods
+        S, volume = tr.stresslet.values[window], tr.volume.values[window]
+        for name, series in (("intrinsic_viscosity", S[:, 0, 2]), ("normal_stress_1", S[:, 0, 0] - S[:, 2, 2]),
+                             ("normal_stress_2", S[:, 2, 2] - S[:, 1, 1])):
+            mean = np.trapezoid(series / volume, t[window]) / (t[window][-1] - t[window][0])
+            # the sample means of the reduction and the trapezoid differ by up to (dt / period) x range
+            # (measured: 2.8e-3 in N1 against a bound of 1.3e-2, its range 0.91; 1.7e-4 in [eta], bound 6.7e-3)
+            assert abs(float(ph[name][i]) - mean) < 0.1 / period * np.ptp(series / volume)
+            assert 0 < float(ph[f"{name}_spread"][i]) < 0.1 * np.ptp(series / volume)
+        assert ph.intrinsic_viscosity.attrs["units"] == "1" and "stresslet" in ph.intrinsic_viscosity.attrs["long_name"]
