@@ -91,10 +91,12 @@ def test_wall_point_source_is_a_no_slip_stokes_source():
         div.append(np.abs(np.einsum("qkk->q", gradient(pts, step))).max())
         lap = sum((velocity(pts + step * e) - 2 * velocity(pts) + velocity(pts - step * e)) / step**2
                   for e in np.eye(3))
-        grad_p = np.stack([(pressure(pts + step * e) - pressure(pts - step * e)) / (2 * step) for e in np.eye(3)], axis=1)
+        grad_p = np.stack([(pressure(pts + step * e) - pressure(pts - step * e)) / (2 * step) for e in np.eye(3)],
+                          axis=1)
         stokes.append(np.abs(lap - grad_p).max() / np.abs(lap).max())
     assert abs(np.log2(div[0] / div[1]) - 2.0) < 0.02 and div[1] < 5e-6, div  # measured 2.000, 3.5e-6
-    assert abs(np.log2(stokes[0] / stokes[1]) - 2.0) < 0.03 and stokes[1] < 8e-6, stokes  # measured 2.011, 5.6e-6
+    # measured 2.011, 5.6e-6
+    assert abs(np.log2(stokes[0] / stokes[1]) - 2.0) < 0.03 and stokes[1] < 8e-6, stokes
     assert np.abs(point_source(c, np.array([[0.3, 0.5, 0.0], [-2.0, 1.0, 0.0]]), np.zeros((2, 3)), True)[0]).max() < 1e-15
     pts_, nrm, w = icosphere(3).transformed(translation=c).rule(8)
     for wall in (False, True):
@@ -161,7 +163,7 @@ def test_sphere_relaxation_rates_are_the_exact_ones_and_scale_with_1_over_ca(sph
         # an eigenvector, not just a quotient: the residual falls at O(h^3)
         assert 0.9 * RESIDUALS[1][k] < resid < 1.1 * RESIDUALS[1][k], (name, resid)
         assert abs(np.log2(resid / fine[name][2]) - 3.0) < 0.15, (name, resid, fine[name][2])
-        assert rates[0.1][name][0] == pytest.approx(lam_ca, rel=1e-14)  # lambda Ca independent of Ca; measured 0.0
+        assert rates[0.1][name][0] == pytest.approx(lam_ca, rel=1e-14)  # lambda Ca independent of Ca (measured 0.0)
     # O(h^2) where it is not exact: toroidal 3.74x per level (order 1.90; 1.97 at levels 2-3)
     order = np.log2(abs(rates[0.05]["toroidal"][0] / -0.25 - 1) / abs(fine["toroidal"][0] / -0.25 - 1))
     assert abs(order - 2.0) < 0.15, order
@@ -170,8 +172,7 @@ def test_sphere_relaxation_rates_are_the_exact_ones_and_scale_with_1_over_ca(sph
 def test_relaxation_rates_converge_with_linear_elements():
     """Linear displacement and velocity, levels 1 and 2: the strain and toroidal errors
     fall at O(h^2) (toroidal pre-asymptotic: order 1.60 here, a regression value; 1.89 at
-    levels 2-3); the
-    breathing rate is within 4e-4 (-7.8e-5, +3.8e-4; 1.4e-4 at level 3)."""
+    levels 2-3); the breathing rate is within 4e-4 (-7.8e-5, +3.8e-4; 1.4e-4 at level 3)."""
     errs = []
     for level in (1, 2):
         model = DeformationModel(elastic_compliance(icosphere(level), NU, order=1), 20.0)
@@ -237,9 +238,10 @@ def test_the_papers_steady_state_is_the_small_ca_limit_of_the_coupled_model():
         ratios.append(np.abs(steady.displacement_rate).max() / np.abs(start.displacement_rate).max())
         # Omega = 1/2 to the O(h^2) of fitting the rigid part at the corners: 2.08e-2 at level 1
         # (measured; 5.6e-3, 1.4e-3 at levels 2, 3), unchanged by the steady deformation
-        assert 0.0205 < steady.angular_velocity[1] / 0.5 - 1 < 0.0210, steady.angular_velocity  # measured 2.075e-2
+        assert 0.0205 < steady.angular_velocity[1] / 0.5 - 1 < 0.0210, steady.angular_velocity  # 2.075e-2
         turn.append(abs(steady.angular_velocity[1] - start.angular_velocity[1]))
-        # zero by symmetry; the level-1 mesh's asymmetry, in proportion to Ca (measured 6.5e-8 Ca, 7.6e-8 Ca)
+        # zero by symmetry; the level-1 mesh's asymmetry, in proportion to Ca (measured 6.5e-8 Ca
+        # and 7.6e-8 Ca)
         assert 3e-8 * Ca < np.abs(steady.angular_velocity[[0, 2]]).max() < 1.5e-7 * Ca, steady.angular_velocity
         assert 3e-8 * Ca < np.abs(steady.velocity).max() < 1.5e-7 * Ca, steady.velocity
     # the deformation changes the turning rate at O(Ca^2): measured 1.3e-7, 2.4e-6 (order 2.08)
