@@ -283,8 +283,11 @@ def good_sweep(draw):
     doc = draw(scene_doc(in_sweep=True))
     keys = draw(st.lists(st.sampled_from(AXIS_KEYS), min_size=1, max_size=3, unique=True))
     doc["sweep"] = {k: draw(good_axis(k)) for k in keys}
-    bisectable = [k for k in keys if SCHEMA[k][0] == "number" and not SCHEMA[k][-1]
-                  and len(doc["sweep"][k] if isinstance(doc["sweep"][k], list) else range(doc["sweep"][k]["num"])) > 1]
+    def numbers(axis):  # a range, or a list of two or more numbers
+        return (isinstance(axis, dict) and axis["num"] > 1) or (
+            len(axis) > 1 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in axis))
+
+    bisectable = [k for k in keys if SCHEMA[k][0] == "number" and not SCHEMA[k][-1] and numbers(doc["sweep"][k])]
     if bisectable and draw(st.booleans()):
         doc["sweep"]["transition"] = {"axis": draw(st.sampled_from(bisectable)),
                                       "tolerance": draw(st.floats(1e-6, 10.0)),

@@ -12,6 +12,7 @@ import xarray as xr
 from bemsweep import reference as ref
 from bemsweep.classify import classify_regime
 from bemsweep.dynamics import SCHEMES, simulate
+from bemsweep.observables import DIMENSIONS
 from bemsweep.operators import ASSEMBLY_COUNTS
 from bemsweep.scene import scene_from_dict
 from bemsweep.trajectory import VARIABLES, make_trajectory
@@ -177,8 +178,9 @@ def test_simulate_writes_a_cf_trajectory_with_provenance(tmp_path):
     assert r.returncode == 0, r.stderr
     ds = xr.open_dataset(out)
     for name, var in ds.variables.items():
-        if name != "component":
+        if name not in DIMENSIONS:  # the Cartesian labels x, y, z have no units
             assert var.attrs.get("units") and var.attrs.get("long_name"), name
+    assert ds["stresslet"].dims == ("time", "component", "component_2")
     assert ds.attrs["ca_definition"] == "mu*gammadot/G" and ds.attrs["capillary_number"] == 0.05
     assert ds.attrs["status"] == "completed" and ds.attrs["bemsweep_version"]
     assert tomllib.loads(ds.attrs["scene"])["particle"]["shape"] == "oblate"

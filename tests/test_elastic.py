@@ -108,7 +108,8 @@ def test_rigid_body_identity_of_the_traction_kernel():
     inside = np.array([[0.0, 0.0, 0.0], [0.4, -0.3, 0.2]])
     outside = np.array([[1.6, 0.0, 0.0], [0.0, 0.9, 1.2]])
     # exact on a closed surface: the quadrature's error, measured 4.0e-9 inside, 3.1e-8 outside
-    for targets, expected, (low, high) in ((inside, -np.eye(3), (1e-9, 1.2e-8)), (outside, np.zeros((3, 3)), (1e-8, 1e-7))):
+    cases = ((inside, -np.eye(3), (1e-9, 1.2e-8)), (outside, np.zeros((3, 3)), (1e-8, 1e-7)))
+    for targets, expected, (low, high) in cases:
         A = disc.assemble("kelvin_traction", targets=targets, params=(0.3,))
         total = A.reshape(len(targets), 3, -1, 3).sum(axis=2)
         assert low < np.abs(total - expected).max() < high
@@ -169,7 +170,9 @@ def test_linear_stress_and_strain_are_inverse(vals, nu, G):
     # round-off, times up to 1 / (1 - 2 nu) = 500: measured 2.4e-13 over 20000 draws
     np.testing.assert_allclose(linear_strain(linear_stress(e, G, nu), G, nu), e, atol=2e-12 * (1 + np.abs(e).max()))
     lam, mu = lame_parameters(G, nu)
-    assert mu == G and lam == pytest.approx(2 * G * nu / (1 - 2 * nu), rel=1e-14, abs=0)
+    # the textbook form in Young's modulus, other arithmetic: round-off apart (abs: subnormal nu)
+    E = 2 * G * (1 + nu)
+    assert mu == G and lam == pytest.approx(E * nu / ((1 + nu) * (1 - 2 * nu)), rel=1e-14, abs=1e-300)
 
 
 @pytest.mark.parametrize("nu", [0.5, -0.1, 0.7])

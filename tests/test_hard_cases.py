@@ -53,7 +53,7 @@ def test_below_the_resolvable_gap_the_run_names_the_level_that_resolves_it():
     with pytest.raises(InputError, match=r"mesh.level = 4 would resolve it"):
         ParticleModel(sc).initial_state()
     ParticleModel(sc.replace(**{"mesh.level": 4})).initial_state()  # resolved: no error
-    # in a run: a prolate tumbling near the wall swings its tip toward it (to a gap of ~0.11)
+    # in a run: a prolate tumbling near the wall swings its tip toward it
     tumbling = scene_from_dict({"particle": {"shape": "prolate", "aspect_ratio": 0.5}, "wall": {"height": 1.7},
                                 "mesh": {"level": 1}, "time": {"t_end": 6.0, "dt": 0.1}})
     tr = run(tumbling)
@@ -113,7 +113,7 @@ def test_mirror_in_y_mirrors_the_motion(rotvec, h):
     Um, Wm = free_motion(mirrored_y(mesh))
     # U is a polar vector, Omega an axial one.  The mirrored elements list their nodes in
     # another order, so the quadrature points differ: equal to quadrature accuracy (measured
-    # 2.7e-9 ... 3.9e-9 and 2.8e-10 ... 1.1e-9; no lower bound: a drawn placement may be
+    # at most 4.0e-9 and 1.6e-9 over the drawn placements; no lower bound: a placement may be
     # mirror-symmetric)
     np.testing.assert_allclose(Um, U * [1, -1, 1], rtol=0, atol=1e-8)
     np.testing.assert_allclose(Wm, W * [-1, 1, -1], rtol=0, atol=4e-9)
@@ -141,9 +141,9 @@ def test_motion_is_linear_in_the_shear_rate_and_reverses_with_it(rotvec, h, rate
     solver = RigidBodySolver(place(BODY, rotation_matrix(rotvec), h), wall=True)
     one, scaled = solver.mobility(1.0), solver.mobility(rate)
     # one operator, one LU: round-off only (measured at most 3.0e-16, 1.2e-15, 2.4e-14 of the largest)
-    for got, expected, tol in ((scaled.velocity, one.velocity, 1e-14), (scaled.angular_velocity, one.angular_velocity,
-                                                                         1e-13), (scaled.traction, one.traction, 1e-12)):
-        assert np.abs(got - rate * expected).max() < tol * np.abs(rate * expected).max()
+    for name, tol in (("velocity", 1e-14), ("angular_velocity", 1e-13), ("traction", 1e-12)):
+        got, expected = getattr(scaled, name), rate * getattr(one, name)
+        assert np.abs(got - expected).max() < tol * np.abs(expected).max(), name
 
 
 @settings(max_examples=3, deadline=None)
@@ -158,8 +158,9 @@ def test_grand_resistance_matrix_is_symmetric(rotvec, h):
         r = solver.resistance(e[:3], e[3:])
         R[:, k] = -np.concatenate([r.force, r.torque])
     assert np.all(np.linalg.eigvalsh(0.5 * (R + R.T)) > 0)  # dissipative (measured >= 0.47 max |R|)
-    # collocation is not Galerkin: measured 2.5e-6 ... 1.9e-5
-    assert 2e-7 < np.abs(R - R.T).max() / np.abs(R).max() < 5e-5
+    # collocation is not Galerkin: measured 7.8e-7 (far) ... 6.6e-5 (tilted 60 degrees at
+    # h = 1.8) over the drawn placements; 2.5e-6 ... 1.9e-5 on the derandomised ones
+    assert 2e-7 < np.abs(R - R.T).max() / np.abs(R).max() < 1.5e-4
 
 
 def test_soft_particles_report_their_strain_and_warn_beyond_the_limit():
@@ -322,7 +323,7 @@ def test_ab2_adapts_its_extrapolation_where_full_extrapolation_turns_unstable():
         assert -0.66 < (tr.volume.values[-1] / tr.volume.values[0] - 1) / D**2 < -0.60
     settled = ab2.time.values > 1.0
     lag = 45.0 - ab2.inclination.values[settled]
-    # regression values (bemsweep 0.1.0, 2026-12): -0.025 ... 0.673, within (1 - beta) Omega dt
+    # regression values (bemsweep 0.1.0, 2026-12): -0.025 ... 0.673 degree
     assert -0.05 < lag.min() < 0.0 and 0.64 < lag.max() < 0.70
     # Euler lags by Omega dt = 1.432 degrees: measured 1.522, 6.2% more
     assert 0.04 < (45.0 - euler.inclination.values[-1]) / np.degrees(0.5 * 0.05) - 1 < 0.08

@@ -75,8 +75,10 @@ def transition_from_dict(spec, axes):
     table, name = axis.split(".", 1)
     declared = next(f.type for f in dataclasses.fields(TABLES[table]) if f.name == name)
     values = next(a.values for a in axes if a.key == axis)
-    if not (declared is float or float in getattr(declared, "__args__", ())) or len(values) < 2:
-        raise InputError(f"{where}.axis = {axis!r}: must be a real-valued scene key with at least two grid values")
+    numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+    if not (declared is float or float in getattr(declared, "__args__", ())) or not numbers or len(values) < 2:
+        raise InputError(f"{where}.axis = {axis!r}: must be a real-valued scene key with at least two grid values "
+                         "(numbers)")
     tol = spec["tolerance"]
     if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 < tol < math.inf:
         raise InputError(f"{where}.tolerance = {tol!r}: must be a number in (0, inf)")
