@@ -32,7 +32,7 @@ def mobility(shape, aspect_ratio, inclination, height, level, elements):
     """Velocity and angular velocity of a free rigid particle in unit shear."""
     from bemsweep.fluid import RigidBodySolver
     from bemsweep.geometry import inclination_rotation, place, spheroid
-    from bemsweep.operators import element_type
+    from bemsweep.function_space import element_type
 
     curved, _ = element_type(elements)
     wall = height is not None

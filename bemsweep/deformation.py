@@ -45,30 +45,9 @@ from bemsweep.elastic import remove_rigid_part, rigid_translation_diagonal
 from bemsweep.errors import InputError
 from bemsweep.fluid import RigidBodySolver, shear_flow, stresslet
 from bemsweep.kernels import blake_image_pressure, stokeslet_pressure
-from bemsweep.operators import DEFAULT_ELEMENTS
+from bemsweep.function_space import DEFAULT_ELEMENTS
 from bemsweep.rigid_motion import cross_matrix, rigid_modes
 from bemsweep.timesteppers import largest_stable_dt
-
-
-# ------------------------------------------------------------ fields between dofs and nodes
-def to_nodes(mesh, order, values):
-    """A field (n_dofs, ...) of density order 0, 1 or 2 at every mesh node (Nn, ...)."""
-    if order == 2:
-        return values
-    if order == 0:
-        values = mesh.element_to_vertex(values)
-    return mesh.edge_interpolate(values)
-
-
-def from_nodes(mesh, order, values):
-    """A node field (Nn, ...) at the dofs of density order 0, 1 or 2."""
-    if order == 2:
-        return values
-    if order == 1:
-        return values[: mesh.n_vertices]
-    # six-node shape functions at the element centroid: corners -1/9, edge nodes 4/9
-    e = mesh.elements
-    return (4.0 * values[e[:, 3:]].sum(axis=1) - values[e[:, :3]].sum(axis=1)) / 9.0
 
 
 # ------------------------------------------------------------ the double layer

@@ -38,7 +38,7 @@ from bemsweep.fluid import RecycledLU, RigidBodySolver, shear_flow
 from bemsweep.observables import Record, Step, record
 from bemsweep.geometry import ellipsoid_mesh, inclination_rotation, spheroid_semi_axes
 from bemsweep.geometry.metrics import gap_element_size, taylor_deformation
-from bemsweep.operators import element_type
+from bemsweep.function_space import element_type
 from bemsweep.timesteppers import ROS2_GAMMA, SCHEMES
 
 def rotation_matrix(rotvec):

@@ -25,6 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from bemsweep.errors import InputError
+from bemsweep.function_space import convert
 from bemsweep.operators import Discretisation
 from bemsweep.quadrature import QuadratureOptions
 from bemsweep.rigid_motion import rigid_modes
@@ -164,17 +165,8 @@ class ElasticCompliance:
         return sla.lu_solve(lu, rhs, check_finite=False)[: G.shape[0]]
 
     def _at_dofs(self, t):
-        m = self.mesh
-        if len(t) == self.disc.ndof:
-            return t
-        if len(t) == m.n_elements:  # constant per element -> area-weighted corner values
-            t = m.element_to_vertex(t)
-        if len(t) == m.n_vertices:  # linear corner field -> quadratic nodes
-            return t if self.disc.order == 1 else m.edge_interpolate(t)
-        if len(t) == len(m.nodes):  # quadratic node field -> the corners of a linear one
-            return t[: m.n_vertices]
-        raise ValueError(f"traction has {len(t)} rows; the mesh has {m.n_elements} elements, "
-                         f"{m.n_vertices} corners, {len(m.nodes)} nodes")
+        """A traction given in any of the mesh's function spaces, at this discretisation's."""
+        return convert(self.mesh, t, self.disc.order)
 
     @property
     def constraints(self):

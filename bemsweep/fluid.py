@@ -22,7 +22,8 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg as sla
 
-from bemsweep.operators import DEFAULT_ELEMENTS, Discretisation, element_type
+from bemsweep.function_space import DEFAULT_ELEMENTS, element_type
+from bemsweep.operators import Discretisation
 from bemsweep.quadrature import QuadratureOptions
 from bemsweep.rigid_motion import rigid_modes
 

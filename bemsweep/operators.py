@@ -15,6 +15,7 @@ import numba as nb
 import numpy as np
 
 from bemsweep.errors import InputError
+from bemsweep.function_space import LOCAL_DOFS, dof_points
 from bemsweep.kernels import (
     coulomb_pair,
     double_layer_image_pair,
@@ -70,23 +71,6 @@ OPERATORS = {
 #: operator assemblies so far in this process, by name (a wall adds "+image"): lets a
 #: test prove that an effect a scene does not ask for is never computed
 ASSEMBLY_COUNTS = Counter()
-
-#: element types: name -> (curved geometry, density order)
-ELEMENT_TYPES = {
-    "flat_constant": (False, 0),
-    "flat_linear": (False, 1),
-    "curved_linear": (True, 1),
-    "curved_quadratic": (True, 2),
-}
-DEFAULT_ELEMENTS = "curved_linear"
-
-
-def element_type(name):
-    try:
-        return ELEMENT_TYPES[name]
-    except KeyError:
-        raise InputError(f"mesh.elements = {name!r}: must be one of {', '.join(ELEMENT_TYPES)}") from None
-
 
 @nb.njit(**_JIT)
 def evaluate_pair(kernel, x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
@@ -388,8 +372,7 @@ def _singular_rule(apex, order):
 def _basis(order, degree):
     """The density functions of an order at the points of the degree rule, (Q, a)."""
     pts, _ = triangle_rule(degree)
-    nloc = {0: 1, 1: 3, 2: 6}[order]
-    phi = np.empty((len(pts), nloc))
+    phi = np.empty((len(pts), LOCAL_DOFS[order]))
     for q, (s, t) in enumerate(pts):
         density_basis(order, s, t, phi[q])
     phi.setflags(write=False)
@@ -466,7 +449,7 @@ class Discretisation:
     @cached_property
     def targets(self):
         """Collocation points (ndof, 3)."""
-        return {0: self.mesh.centroids, 1: self.mesh.vertices.copy(), 2: self.mesh.nodes}[self.order]
+        return dof_points(self.mesh, self.order)
 
     @cached_property
     def target_normals(self):

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bemsweep.errors import InputError
-from bemsweep.operators import ELEMENT_TYPES
+from bemsweep.function_space import ELEMENT_TYPES
 
 SHAPES = ("sphere", "prolate", "oblate", "ellipsoid")
 #: the thinnest body (minor over major axis) a scene may ask for

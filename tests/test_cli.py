@@ -1,4 +1,4 @@
-"""CLI paths not exercised elsewhere: mobility, run --dry-run, classify --no-store on a folder."""
+"""CLI paths not exercised elsewhere: mobility, run --dry-run, classify --no-store on a folder, the folder lock."""
 
 import math
 
@@ -68,3 +68,15 @@ def test_classify_no_store_prints_each_point_and_writes_nothing(tmp_path, capsys
     assert all(r.split()[1] in ("tumbling", "trembling", "tank_treading", "unclassified") for r in rows[1:])
     after = {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in out.rglob("*") if p.is_file()}
     assert after == before
+
+
+def test_a_second_run_on_a_locked_folder_is_refused_and_writes_nothing(tmp_path, capsys):
+    from bemsweep.sweep import SweepStore
+
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    out = tmp_path / "out"
+    with SweepStore(out).lock():  # another run holds the folder
+        code, _, err = run_cli(capsys, "run", cfg, "--out", out, "-j", 1, "-q")
+    assert code == 2 and err.strip() == f"bemsweep: error: --out {out}: another bemsweep run is using it"
+    assert sorted(p.name for p in out.iterdir()) == [".lock"]  # no sweep.toml, no runs/

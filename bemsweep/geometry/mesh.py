@@ -12,6 +12,7 @@ from functools import cached_property
 import numpy as np
 
 from bemsweep.errors import MeshError
+from bemsweep.function_space import at_centroids
 from bemsweep.quadrature import map_rule, triangle_rule
 
 
@@ -66,9 +67,7 @@ class Mesh:
     @cached_property
     def centroids(self):
         """Surface point at the reference centroid of each element."""
-        X = self.element_nodes
-        # six-node shape functions at (1/3, 1/3): corners -1/9, edge nodes 4/9
-        return (-X[:, :3].sum(axis=1) + 4.0 * X[:, 3:].sum(axis=1)) / 9.0
+        return at_centroids(self.element_nodes)
 
     @cached_property
     def normals(self):

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bemsweep.dynamics import reference_body, simulate
-from bemsweep.operators import element_type
+from bemsweep.function_space import element_type, ndof
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ def relative_cost(scene):
 def memory_per_point(scene):
     body = reference_body(scene)
     _, order = element_type(scene.mesh.elements)
-    nf = {0: body.n_elements, 1: body.n_vertices, 2: len(body.nodes)}[order]
+    nf = ndof(body, order)
     fluid = 3 * (3 * nf + 7) ** 2 * 8  # operator, bordered copy, LU
     elastic = 0
     if scene.is_elastic:
