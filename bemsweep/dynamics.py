@@ -11,10 +11,10 @@ iterated to a fixed point); the reference body moves rigidly with (U, Omega).  W
 ``effects.deformation_velocity`` the elastic state sets the traction instead, the fluid
 gives the surface velocity (``bemsweep.deformation``), and u is integrated in time.
 
-A run stops with a named reason rather than go on wrong: a gap the mesh cannot resolve,
-an invalid surface, a shape whose fixed point does not converge or lies through the wall
-(the lagged update's contraction is measured as the run goes), a time step past the
-stable one, a volume blow-up.
+A run stops with a named reason rather than go on wrong (``bemsweep.stops``: the guards
+each evaluated state passes, and the regime watch); the lagged update's contraction is
+measured as the run goes, and a shape whose fixed point does not converge or lies
+through the wall stops it too.  What it records is ``bemsweep.observables``.
 
 Only the effects a scene asks for are built: no wall, no image kernels; no elasticity
 (or Ca = 0), no elastic operator; a rigid body in unbounded flow assembles its fluid
@@ -27,15 +27,14 @@ from functools import cached_property
 import numpy as np
 
 import scipy.linalg as sla
-import xarray as xr
 
-from bemsweep.classify import classify_regime, decision
 from bemsweep.deformation import DeformationModel
 from bemsweep.elastic import elastic_compliance
 from bemsweep.errors import InputError, MeshError
 from bemsweep.fixed_point import Anderson
 from bemsweep.fluid import RecycledLU, RigidBodySolver, shear_flow
 from bemsweep.observables import Record, Step, record
+from bemsweep.stops import GUARDS, RegimeWatch, StepFailure, strain_note
 from bemsweep.geometry import ellipsoid_mesh, inclination_rotation, spheroid_semi_axes
 from bemsweep.geometry.metrics import gap_element_size, taylor_deformation
 from bemsweep.function_space import element_type
@@ -89,10 +88,6 @@ class Rates:
     imbalance: float = 0.0  # relative traction imbalance removed, with the deformation velocity
     traction_rate: np.ndarray | None = None  # dt/dt of the elastic corner traction, with the deformation velocity
     stresslet: np.ndarray | None = None  # (3, 3) lab frame, traceless (bemsweep.fluid.stresslet)
-
-
-class StepFailure(Exception):
-    """The run cannot go on; the message is the recorded reason."""
 
 
 class ParticleModel:
@@ -400,10 +395,6 @@ def _unwrap(previous, angle, period):
     return angle + period * np.round((previous - angle) / period)
 
 
-#: with the deformation velocity, time.dt may use this fraction of the stable step at t = 0
-STABLE_FRACTION = 0.9
-
-
 def simulate(scene, progress=None, save_shapes=0):
     """Run one trajectory.  Returns (Record, status, reason, shapes) where ``status`` is
     "completed" or "failed" and ``shapes`` is a list of (time, lab-frame nodes)."""
@@ -430,39 +421,21 @@ def simulate(scene, progress=None, save_shapes=0):
         try:
             if rates is None:
                 rates = model.rates(state)
-            if not (np.all(np.isfinite(rates.velocity)) and np.all(np.isfinite(rates.angular_velocity))):
-                raise StepFailure(f"non-finite velocity at t = {state.time:.4g}")
-            if k == 0 and model.deformation_velocity and not step.implicit:
-                dt_max = model.largest_stable_dt(state)
-                if ts.dt > STABLE_FRACTION * dt_max:
-                    raise StepFailure(
-                        f"time.dt = {ts.dt:g} is above the largest stable step {dt_max:.3g} of time.scheme = "
-                        f"{step.name} on the elastic relaxation (fastest rate ~ (1 + nu) / (2 (1 - 2 nu) Ca)); "
-                        f"allowed: time.dt <= {STABLE_FRACTION * dt_max:.3g} (a {100 * (1 - STABLE_FRACTION):.0f}% "
-                        f"margin for the changing shape), or time.scheme = ros2 (linearly implicit, the default "
-                        f"with effects.deformation_velocity)")
             mesh = rates.mesh if rates.mesh is not None else model.surface(state)
-            volume = mesh.volume
-            if abs(volume / model.volume0 - 1.0) > ts.volume_tolerance:
-                raise StepFailure(
-                    f"volume changed by {100 * (volume / model.volume0 - 1):.3g}% "
-                    f"(time.volume_tolerance = {100 * ts.volume_tolerance:g}%)"
-                )
+            for guard in GUARDS:
+                guard(model, k, state, rates, mesh)
             gap = mesh.min_height if model.wall else np.nan
-            unresolved = model.wall and model.unresolved_gap(mesh)
-            if unresolved:
-                raise StepFailure(f"the particle closed on the wall: {unresolved}")
             if lagged:
                 contraction = lagged.observe(k, n_steps, state, rates, gap)
         except StepFailure as exc:
-            status, reason = "failed", f"t = {state.time:.4g}: {exc}{_strain_note(model, rec)}"
+            status, reason = "failed", f"t = {state.time:.4g}: {exc}{strain_note(model, rec)}"
             break
         # unwrap every step, so that sparse records cannot miss a half turn
         D, theta = taylor_deformation(mesh)
         theta_prev = _unwrap(theta_prev, theta, 180.0)
         mat_prev = _unwrap(mat_prev, np.degrees(np.arctan2(state.rotation[2, 0], state.rotation[0, 0])), 360.0)
         if k % ts.record_every == 0:
-            record(rec, Step(model, state, rates, mesh, volume, theta_prev, D, mat_prev, gap, contraction, imbalance,
+            record(rec, Step(model, state, rates, mesh, mesh.volume, theta_prev, D, mat_prev, gap, contraction, imbalance,
                              shape_iterations))
             if save_shapes and (k // ts.record_every) % save_shapes == 0:
                 shapes.append((state.time, mesh.nodes.copy()))
@@ -490,36 +463,8 @@ def simulate(scene, progress=None, save_shapes=0):
                 rates, shape_iterations = None, 0
             state = new_state
         except StepFailure as exc:
-            status, reason = "failed", f"t = {state.time + ts.dt:.4g}: {exc}{_strain_note(model, rec)}"
+            status, reason = "failed", f"t = {state.time + ts.dt:.4g}: {exc}{strain_note(model, rec)}"
             break
     return rec, status, reason, shapes
 
 
-#: how often (1/gammadot) a run that stops once decided asks the classifier
-DECISION_INTERVAL = 1.0
-
-
-class RegimeWatch:
-    """time.stop_when_decided: every DECISION_INTERVAL the classifier judges the run so far
-    (the same judgement as on the saved trajectory), and the run ends once that decides."""
-
-    def __init__(self, scene):
-        self.every = max(1, int(round(DECISION_INTERVAL / scene.time.dt)))
-
-    def __call__(self, k, rec):
-        """Why the regime is decided at step ``k`` ("" while it is not)."""
-        if k == 0 or k % self.every or len(rec.time) < 2:
-            return ""
-        t = np.array(rec.time)
-        so_far = xr.Dataset({"inclination": ("time", np.array(rec.inclination)),
-                             "taylor_deformation": ("time", np.array(rec.taylor_deformation))}, coords={"time": t})
-        return decision(classify_regime(so_far), t[-1] - t[0])
-
-
-def _strain_note(model, rec):
-    """Context for a failed elastic run: how far past small strain it had gone."""
-    if not model.ca or not rec.max_strain:
-        return ""
-    strain = max(float(s) for s in rec.max_strain)
-    limit = model.scene.particle.strain_limit
-    return f" (max edge strain so far {strain:.2g}{'' if strain <= limit else f', past particle.strain_limit = {limit:g}'})"
