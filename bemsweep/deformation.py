@@ -57,7 +57,7 @@ def double_layer(disc, wall=False):
 
     The "double_layer" operator integrates ``T_ljk(y, x_i) n_k`` with j (the point force at
     x_i) as the row and l (the stress component) as the column of each 3x3 block (the
-    transpose of "stress_flux", which matters only for the non-symmetric wall image).
+    transpose of "stokeslet_traction", which matters only for the non-symmetric wall image).
     The principal-value self term comes from the rigid-body identity K 1 = -1/2
     (the stress identity), exact for a translation by construction.
     """

@@ -78,7 +78,9 @@ class State:
 
 @dataclass(frozen=True)
 class Rates:
-    """What one mobility solve on a state gives."""
+    """The state's rates, the right-hand side of its ODE (U, Omega, and with the
+    deformation velocity du/dt), with what the solve that gave them also gives: the
+    traction, the surface, the stresslet."""
 
     velocity: np.ndarray
     angular_velocity: np.ndarray

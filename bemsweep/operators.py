@@ -24,8 +24,8 @@ from bemsweep.kernels import (
     single_layer_pair,
     single_layer_pressure_image_pair,
     single_layer_pressure_pair,
-    stress_flux_image_pair,
-    stress_flux_pair,
+    stokeslet_traction_image_pair,
+    stokeslet_traction_pair,
 )
 from bemsweep.quadrature import (
     QuadratureOptions,
@@ -46,12 +46,12 @@ _JIT = dict(cache=True, nogil=True, fastmath=True, error_model="numpy")
 # and numba's literal dispatch re-resolves on every call).
 SINGLE_LAYER = 0  # G_ij(x, y): velocity at x of a point force at y
 SINGLE_LAYER_IMAGE = 1  # the Blake image part of G^W(x, y)
-STRESS_FLUX = 2  # T_ijk(y, x) n_k(y): stress on the surface of a point force at x
-STRESS_FLUX_IMAGE = 3
+STOKESLET_TRACTION = 2  # T_ijk(y, x) n_k(y): stress on the surface of a point force at x
+STOKESLET_TRACTION_IMAGE = 3
 COULOMB = 4  # delta_ij / |x - y|
 PRESSURE = 6  # row 0: P_j(x, y), the pressure of a point force (off-surface targets only)
 PRESSURE_IMAGE = 7
-DOUBLE_LAYER_IMAGE = 8  # STRESS_FLUX_IMAGE with each block transposed (the free-space part is symmetric)
+DOUBLE_LAYER_IMAGE = 8  # STOKESLET_TRACTION_IMAGE with each block transposed (the free-space part is symmetric)
 KELVIN_TRACTION = 5  # T_ij(x, y; n(y)), strongly singular: its diagonal comes from rigid modes
 NO_KERNEL = -1
 #: operator name -> (kernel id, its wall image id, near-field factor).  A 1/r^2 kernel
@@ -59,10 +59,10 @@ NO_KERNEL = -1
 #: threshold is the quadrature's near_ratio times the factor.
 OPERATORS = {
     "single_layer": (SINGLE_LAYER, SINGLE_LAYER_IMAGE, 1.0),
-    "stress_flux": (STRESS_FLUX, STRESS_FLUX_IMAGE, 1.5),
+    "stokeslet_traction": (STOKESLET_TRACTION, STOKESLET_TRACTION_IMAGE, 1.5),
     # acting on a smooth velocity the double layer needs no wider near field: factor 1 and
     # 1.5 give a soft prolate's motion at h = 2 equal to 1e-7 (levels 1, 2), 15% cheaper
-    "double_layer": (STRESS_FLUX, DOUBLE_LAYER_IMAGE, 1.0),
+    "double_layer": (STOKESLET_TRACTION, DOUBLE_LAYER_IMAGE, 1.0),
     "coulomb": (COULOMB, NO_KERNEL, 1.0),
     "kelvin_traction": (KELVIN_TRACTION, NO_KERNEL, 1.5),
     "single_layer_pressure": (PRESSURE, PRESSURE_IMAGE, 1.5),
@@ -82,10 +82,10 @@ def evaluate_pair(kernel, x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
         return single_layer_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     elif kid == SINGLE_LAYER_IMAGE:
         return single_layer_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
-    elif kid == STRESS_FLUX:
-        return stress_flux_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
-    elif kid == STRESS_FLUX_IMAGE:
-        return stress_flux_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
+    elif kid == STOKESLET_TRACTION:
+        return stokeslet_traction_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
+    elif kid == STOKESLET_TRACTION_IMAGE:
+        return stokeslet_traction_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     elif kid == COULOMB:
         return coulomb_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     elif kid == KELVIN_TRACTION:

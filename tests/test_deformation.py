@@ -50,7 +50,7 @@ def test_double_layer_identities(wall):
         mesh = place(icosphere(level), inclination_rotation(20.0), height=1.4 if wall else 0.0)
         disc = Discretisation(mesh, 1)
         n = disc.ndof
-        raw = disc.assemble("stress_flux", wall=wall).reshape(n, 3, n, 3).sum(axis=2)
+        raw = disc.assemble("stokeslet_traction", wall=wall).reshape(n, 3, n, 3).sum(axis=2)
         errs.append(np.abs(raw + 4 * np.pi * np.eye(3)).max() / (4 * np.pi))
         K = double_layer(disc, wall)
         c = np.array([0.2, -0.7, 0.4])

@@ -14,8 +14,8 @@ from bemsweep.kernels.stokes import (
     stokeslet_pressure,
     stokeslet_stress,
     stokeslet_sum,
-    stress_flux_image_pair,
-    stress_flux_pair,
+    stokeslet_traction_image_pair,
+    stokeslet_traction_pair,
 )
 
 __all__ = [
@@ -26,8 +26,8 @@ __all__ = [
     "single_layer_pressure_pair",
     "single_layer_pressure_image_pair",
     "double_layer_image_pair",
-    "stress_flux_pair",
-    "stress_flux_image_pair",
+    "stokeslet_traction_pair",
+    "stokeslet_traction_image_pair",
     "blake_image",
     "blake_image_pressure",
     "blake_image_stress",

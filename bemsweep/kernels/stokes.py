@@ -217,7 +217,7 @@ def single_layer_pressure_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params,
 
 
 @nb.njit(**_JIT)
-def stress_flux_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+def stokeslet_traction_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
     """T_ijk(y, x) n_k(y) = -6 r_i r_j (r . n) / r^5, r = y - x."""
     r0, r1, r2, inv = separation(y0, y1, y2, x0, x1, x2, eps)
     c = -6.0 * (r0 * n0 + r1 * n1 + r2 * n2) * inv**5
@@ -228,13 +228,13 @@ def stress_flux_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
 
 
 @nb.njit(**_JIT)
-def stress_flux_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
+def stokeslet_traction_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
     return image_stress9(y0, y1, y2, x0, x1, x2, n0, n1, n2, eps)
 
 
 @nb.njit(**_JIT)
 def double_layer_image_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
-    """The transpose of :func:`stress_flux_image_pair`: the double layer sums over the
+    """The transpose of :func:`stokeslet_traction_image_pair`: the double layer sums over the
     stress component, so its block is (point force, stress component); the free-space
     part is symmetric and needs no such twin."""
     k = image_stress9(y0, y1, y2, x0, x1, x2, n0, n1, n2, eps)
