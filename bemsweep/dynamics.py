@@ -103,6 +103,7 @@ class ParticleModel:
         self.ca = scene.flow.capillary_number if scene.is_elastic else 0.0
         self.deformation_velocity = bool(self.ca) and scene.effects.deformation_velocity
         self.scheme = SCHEMES[scene.time_scheme]
+        self.fluid_order = element_type(scene.mesh.elements)[1]  # the traction's function space
         # the contraction of the lagged shape update that ab2 sizes its traction
         # extrapolation by (LaggedShapeUpdate sets it as the run goes)
         self.shape_contraction = 0.0
@@ -190,7 +191,7 @@ class ParticleModel:
         imbalance that the projection removed."""
         if self.ca == 0.0:
             return np.zeros_like(self.body.nodes), 0.0
-        u, imb = self.compliance.displacement(traction_body, shear_modulus=1.0 / self.ca)
+        u, imb = self.compliance.displacement(traction_body, shear_modulus=1.0 / self.ca, order=self.fluid_order)
         scale = np.abs(traction_body).max() * self.compliance.disc.weights.sum() + 1e-300
         return u, imb.relative(scale)
 

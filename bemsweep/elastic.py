@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from bemsweep.errors import InputError
-from bemsweep.function_space import convert
+from bemsweep.function_space import convert, order_of
 from bemsweep.operators import Discretisation
 from bemsweep.quadrature import QuadratureOptions
 from bemsweep.rigid_motion import rigid_modes
@@ -164,9 +164,10 @@ class ElasticCompliance:
         rhs[: G.shape[0]] = G @ traction
         return sla.lu_solve(lu, rhs, check_finite=False)[: G.shape[0]]
 
-    def _at_dofs(self, t):
-        """A traction given in any of the mesh's function spaces, at this discretisation's."""
-        return convert(self.mesh, t, self.disc.order)
+    def _at_dofs(self, t, order=None):
+        """A traction of density order ``order`` (a function space of bemsweep.function_space;
+        None: the one its row count names) at this discretisation's values."""
+        return convert(self.mesh, t, self.disc.order, order)
 
     @property
     def constraints(self):
@@ -189,9 +190,10 @@ class ElasticCompliance:
         _, t_bal = remove_rigid_part(t, self._rigid, self._rigid_modes)
         return t_bal.reshape(-1, 3), Imbalance(load[:3].copy(), load[3:].copy())
 
-    def displacement(self, traction, shear_modulus=1.0, rotation=None):
-        """Displacement (Nn, 3) at every mesh node under ``traction`` given at the
-        corners (a linear field, as the fluid solver returns it) or at every node.
+    def displacement(self, traction, shear_modulus=1.0, rotation=None, order=None):
+        """Displacement (Nn, 3) at every mesh node under ``traction`` of density order
+        ``order`` (0 per element, 1 at the corners as the fluid solver returns it, 2 at
+        every node; None: the one its row count names).
 
         With ``rotation`` (body -> lab, 3x3), traction and displacement are lab-frame
         vectors; without it both are in the body frame.  Returns (u, Imbalance), the
@@ -200,12 +202,13 @@ class ElasticCompliance:
         t = np.asarray(traction, dtype=float)
         if rotation is not None:
             t = t @ rotation  # lab -> body: R^T t, row-wise
-        if len(t) == self.mesh.n_vertices and self.disc.order == 2:  # the fluid's corner traction: one product
-            load = self._rigid @ self._at_dofs(t).reshape(-1)
+        order = order_of(self.mesh, len(t)) if order is None else order
+        if order == 1 and self.disc.order == 2:  # the fluid's corner traction: one product
+            load = self._rigid @ self._at_dofs(t, order).reshape(-1)
             imb = Imbalance(load[:3].copy(), load[3:].copy())
             u = (self.corner_response @ t.reshape(-1)).reshape(-1, 3) / shear_modulus
         else:
-            t_bal, imb = self.balance(self._at_dofs(t))
+            t_bal, imb = self.balance(self._at_dofs(t, order))
             u = self.solve(t_bal.reshape(-1)).reshape(-1, 3) / shear_modulus
             if self.disc.order == 1:
                 u = self.mesh.edge_interpolate(u)

@@ -83,10 +83,12 @@ def order_of(mesh, rows):
                      f"corners, {len(mesh.nodes)} nodes")
 
 
-def convert(mesh, values, order):
-    """A field given at any order's values, carried to ``order``'s: up through the nodes
-    (to_nodes), down by restriction (from_nodes)."""
-    given = order_of(mesh, len(values))
+def convert(mesh, values, order, given=None):
+    """A field of density order ``given`` (None: the one its row count names) carried to
+    ``order``'s values: up through the nodes (to_nodes), down by restriction (from_nodes)."""
+    given = order_of(mesh, len(values)) if given is None else given
+    if len(values) != ndof(mesh, given):
+        raise ValueError(f"a field of {len(values)} values is not of order {given} ({ndof(mesh, given)} values)")
     if given == order:
         return values
     if given == 2 or (given == 1 and order == 0):
