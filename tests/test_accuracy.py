@@ -31,19 +31,28 @@ def test_the_table_is_complete(study):
         assert p in study.problem.values
 
 
-def test_mesh_refinement_buys_at_least_second_order(study):
+def test_mesh_refinement_converges_at_third_order(study):
+    """Curved linear elements: O(h^3) on these problems (tests/test_fluid.py: 3.09 ... 3.19)."""
+    # measured 3.28 (wall_sphere, against the Richardson limit of levels 1-3), 3.01 (goldman_cox_brenner)
     for p in ("wall_sphere", "goldman_cox_brenner"):
         coarse, fine = pick(study, problem=p, level=1), pick(study, problem=p, level=2)
-        assert np.log2(coarse / fine) >= 1.8, p
-    assert pick(study, problem="wall_sphere", level=2) < 1e-3  # 0.1% at 320 elements
+        assert abs(np.log2(coarse / fine) - 3.15) < 0.2, p
+    # regression value (this code, quick study, 2026-12, 2-core VM): 1.28e-4 at 320 elements
+    assert 1.25e-4 < pick(study, problem="wall_sphere", level=2) < 1.31e-4
+    # against the published four digits; T* dominates, as in tests/test_fluid.py: measured 5.84e-4
+    assert 5.5e-4 < pick(study, problem="goldman_cox_brenner", level=2) < 6.2e-4
 
 
 def test_time_steps_buy_the_schemes_order(study):
     e = {(s, dt): pick(study, problem="jeffery_angle", level=2, scheme=s, dt=dt) for s in ("euler", "rk2") for dt in (0.2, 0.1)}
-    assert np.log2(e["euler", 0.2] / e["euler", 0.1]) == pytest.approx(1.0, abs=0.2)
-    assert np.log2(e["rk2", 0.2] / e["rk2", 0.1]) >= 1.6
+    assert abs(np.log2(e["euler", 0.2] / e["euler", 0.1]) - 1.0) < 0.05  # measured 0.984
+    # measured 1.84: level 2's mesh error (rk2 errors 3.1e-4, 1.6e-4 at dt 0.05, 0.025) stays in
+    # the error against Jeffery's closed form; level 3 gives 1.92
+    assert abs(np.log2(e["rk2", 0.2] / e["rk2", 0.1]) - 2.0) < 0.2
     elastic = [pick(study, problem="elastic_sphere", level=2, dt=dt) for dt in (0.1, 0.05)]
-    assert np.log2(elastic[0] / elastic[1]) >= 1.6  # ab2 with the extrapolated traction
+    # ab2 with the extrapolated traction, measured 2.30: the error against 5Ca/4 holds the
+    # level's dt -> 0 offset, -6.0e-4 (to dt = 0.0125 the step differences fall 3.98, 4.00)
+    assert abs(np.log2(elastic[0] / elastic[1]) - 2.0) < 0.35
 
 
 def test_the_pareto_front_is_exactly_the_non_dominated_settings():

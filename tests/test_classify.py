@@ -31,12 +31,16 @@ def test_classifiers_recover_the_regime_and_period(method, regime):
     assert c.regime == regime
     assert c.regime_code == REGIMES.index(regime)
     if np.isfinite(period):
-        assert c.period == pytest.approx(period, rel=1e-2)
-        assert c.confidence > 0.9
+        # exact: a repeat spans whole samples (375, 300 of dt 0.02), so every crossing sits at the
+        # same place in its sample interval and the intervals agree to round-off
+        assert abs(c.period / period - 1) < 1e-13  # measured 0 (tumbling), 2.2e-16 (trembling)
+        assert 1 - c.confidence < 1e-13  # measured 3.3e-16, 2.2e-16: round-off
     else:
         assert np.isnan(c.period)
-        assert c.inclination_mean == pytest.approx(45.0, abs=1e-3)
-        assert c.deformation_mean == pytest.approx(0.0625, rel=1e-3)
+        # the late half of the judged window (t >= 25) holds the transient's tail 10 e^-t: 9.3e-12
+        tail = 10 * np.exp(-T[T >= 25]).mean()
+        assert abs(c.inclination_mean - (45.0 - tail)) < 1e-13  # measured 0, round-off
+        assert abs(c.deformation_mean / 0.0625 - 1) < 1e-13  # measured 0, round-off (the tail is e^-50)
 
 
 def test_a_failed_or_short_run_is_never_classified_from_its_stub():
