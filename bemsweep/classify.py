@@ -12,6 +12,8 @@ import numpy as np
 from bemsweep.errors import InputError
 
 REGIMES = ("unclassified", "tank_treading", "tumbling", "trembling")
+#: below this Taylor deformation the shape is a sphere to round-off and its inclination noise
+SPHERE_DEFORMATION = 1e-9
 CLASSIFIERS = {}
 
 
@@ -111,6 +113,9 @@ def classify_by_inclination(ds, options):
     t, theta, D = t[keep], ds["inclination"].values[keep], ds["taylor_deformation"].values[keep]
     if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(D))):
         return _unclassified("non-finite inclination or deformation", theta, D)
+    if np.all(D < SPHERE_DEFORMATION):  # a rigid sphere: a steady shape whose axes are round-off
+        return Classification("tank_treading", np.nan, np.nan, np.nan, float(D.mean()), float(np.ptp(D) / 2),
+                              np.nan, 1.0, "a sphere to round-off (D < 1e-9): steady, with no inclination")
     turn = theta[-1] - theta[0]
     d_mean, d_amp = float(D.mean()), float(np.ptp(D) / 2)
     rate = np.diff(theta)

@@ -116,3 +116,14 @@ def test_an_elastic_sphere_at_small_ca_has_the_exact_first_normal_stress_differe
     assert c.regime == "tank_treading"
     assert abs(split["normal_stress_1"][0]) < 5e-3 * ca  # measured 1e-5
     assert -0.012 < split["intrinsic_viscosity"][0] - 2.5 < -0.004  # measured -0.0076
+
+
+def test_a_rigid_sphere_run_is_steady_and_its_phase_value_is_einsteins():
+    """A rigid sphere's shape has no axes (D at round-off, 1e-15): the classifier calls it
+    steady with no inclination, so its point has a rheology (measured [eta] = 2.5 -
+    1.28e-3: the level-2 mesh's error, -1.64e-3 with the mesh turned by 30 degrees)."""
+    ds, c, out = run({"particle": {"shape": "sphere"}, "flow": {"capillary_number": 0.0}, "mesh": {"level": 2},
+                      "time": {"t_end": 2.0, "dt": 0.1, "scheme": "rk2"}})
+    assert c.regime == "tank_treading" and np.isnan(c.inclination_mean) and float(ds.taylor_deformation.max()) < 1e-12
+    assert -1.4e-3 < out["intrinsic_viscosity"][0] - 2.5 < -1.2e-3
+    assert abs(out["normal_stress_1"][0]) < 1e-9 and abs(out["normal_stress_2"][0]) < 1e-9  # measured ~1e-11
