@@ -41,7 +41,8 @@ def stable_step(model, k, state, rates, mesh):
     if ts.dt > STABLE_FRACTION * dt_max:
         raise StepFailure(
             f"time.dt = {ts.dt:g} is above the largest stable step {dt_max:.3g} of time.scheme = "
-            f"{step.name} on the elastic relaxation (fastest rate ~ (1 + nu) / (2 (1 - 2 nu) Ca)); "
+            f"{step.name} on the elastic relaxation (its fastest rate, the breathing mode's, tends to "
+            f"(1 + nu) / (2 (1 - 2 nu) Ca) as the mesh is refined); "
             f"allowed: time.dt <= {STABLE_FRACTION * dt_max:.3g} (a {100 * (1 - STABLE_FRACTION):.0f}% "
             f"margin for the changing shape), or time.scheme = ros2 (linearly implicit, the default "
             f"with effects.deformation_velocity)")
