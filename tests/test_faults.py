@@ -272,11 +272,12 @@ def test_a_dask_worker_killed_mid_sweep_does_not_stop_it(tmp_path, capsys, allow
                                      dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         pids = client.run(os.getpid)
         with started("run", cfg, "--out", out, "--scheduler", cluster.scheduler_address, "-q") as proc:
-            wait_for_records(out, 1, proc)
-            deadline = time.time() + 10  # between two points a worker may hold nothing for a moment
-            while not (busy := [w for w, keys in client.processing().items() if keys]) and time.time() < deadline:
-                time.sleep(0.01)
-            assert busy, "the kill must hit a running point"
+            # a point lasts a fraction of a second: kill as soon as a worker holds one
+            deadline = time.time() + 120
+            while (not (busy := [w for w, keys in client.processing().items() if keys])
+                   and time.time() < deadline and proc.poll() is None):
+                time.sleep(0.005)
+            assert busy and proc.poll() is None, "the kill must hit a running point"
             os.kill(pids[busy[0]], signal.SIGKILL)  # its nanny starts a new one
             stdout, err = proc.communicate(timeout=120)
     assert proc.returncode == 0 and "Traceback" not in err, err
