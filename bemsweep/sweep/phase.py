@@ -126,12 +126,12 @@ def _transition(config, spec, brackets):
     dims = [a.name for a in others]
     shape = tuple(len(a.values) for a in others)
     bounds, grid_bounds = np.full(shape + (2,), np.nan), np.full(shape + (2,), np.nan)
-    runs = np.zeros(shape, dtype=np.int32)
+    runs, changes = np.zeros(shape, dtype=np.int32), np.zeros(shape, dtype=np.int32)
     notes = np.full(shape, "", dtype=object)
     for b in brackets:
         bounds[b.index] = (b.lower, b.upper)
         grid_bounds[b.index] = b.grid_bounds
-        runs[b.index] = len(b.runs)
+        runs[b.index], changes[b.index] = len(b.runs), b.changes
         notes[b.index] = b.note
     how = (f"bisected to within {spec.tolerance:g}" if np.isfinite(spec.tolerance)
            else "between the bracketing grid values")
@@ -145,9 +145,8 @@ def _transition(config, spec, brackets):
         f"{name}_grid_bounds": (dims + ["bound"], grid_bounds,
                                 {**units, "long_name": f"bracketing grid values of the {what} (before refinement)"}),
         f"{name}_runs": (dims, runs, {"units": "1", "long_name": f"refinement runs along {spec.axis}"}),
-        f"{name}_changes": (dims, np.array([b.changes for b in brackets], dtype=np.int32).reshape(shape),
-                            {"units": "1", "long_name": "neighbouring grid values with the two regimes "
-                                                        "(the first is located)"}),
+        f"{name}_changes": (dims, changes, {"units": "1", "long_name": "neighbouring grid values with the two "
+                                                                       "regimes (the first is located)"}),
         f"{name}_reason": (dims, notes.astype(str), {"long_name": "where the bracket stands"}),
     }, coords=coords)
 
