@@ -33,6 +33,24 @@ scheme = "rk2"
 """
 
 
+SOFT = """
+[particle]
+shape = "prolate"
+orientation = 0.0
+[flow]
+capillary_number = 0.1
+[wall]
+height = 3.0
+[mesh]
+level = 1
+[time]
+t_end = 24.0
+dt = 0.1
+[sweep]
+"particle.aspect_ratio" = [0.7, 0.8]
+"""  # Ca = 0.1 at h = 3: r = 0.7 tumbles, 0.8 trembles
+
+
 def cli(*args, **kw):
     return subprocess.run([sys.executable, "-m", "bemsweep.cli", *map(str, args)], capture_output=True,
                           text=True, **kw)
@@ -203,22 +221,7 @@ def test_a_soft_sweep_places_its_transition_and_reports_drift_and_strain(tmp_pat
     and 1.4% here, the drift not quite steady), and its max_strain the record's
     largest edge strain, exactly."""
     cfg = tmp_path / "soft.toml"
-    cfg.write_text("""
-[particle]
-shape = "prolate"
-orientation = 0.0
-[flow]
-capillary_number = 0.1
-[wall]
-height = 3.0
-[mesh]
-level = 1
-[time]
-t_end = 24.0
-dt = 0.1
-[sweep]
-"particle.aspect_ratio" = [0.7, 0.8]
-""")
+    cfg.write_text(SOFT)
     out = tmp_path / "out"
     assert cli("run", cfg, "--out", out, "-q", "-j", "1").returncode == 0
     ph = xr.open_dataset(out / "phase.nc")

@@ -17,7 +17,7 @@ from bemsweep.scene import scene_from_dict
 from bemsweep.sweep import point_id, sweep_from_dict
 from bemsweep.trajectory import make_trajectory, read_dataset
 from test_faults import run, started, wait_for_records
-from test_sweep import cli, records, same_phase
+from test_sweep import SOFT, cli, records, same_phase
 
 #: the synthetic boundary: tumbling below r_c(Ca), trembling above (irrational, so no
 #: bisection midpoint lands on it)
@@ -241,23 +241,7 @@ def test_a_run_that_stops_when_decided_keeps_one_id_whatever_its_t_end():
 
 # --- the real physics: resume mid-refinement, Dask ------------------------------------
 
-SOFT = """
-[particle]
-shape = "prolate"
-orientation = 0.0
-[flow]
-capillary_number = 0.1
-[wall]
-height = 3.0
-[mesh]
-level = 1
-[time]
-t_end = 24.0
-dt = 0.1
-stop_when_decided = true
-t_max = 48.0
-[sweep]
-"particle.aspect_ratio" = [0.7, 0.8]
+SOFT_REFINED = SOFT.replace("dt = 0.1\n", "dt = 0.1\nstop_when_decided = true\nt_max = 48.0\n") + """
 [sweep.transition]
 axis = "particle.aspect_ratio"
 tolerance = 0.0125
@@ -269,7 +253,7 @@ def test_a_sweep_killed_mid_refinement_resumes_without_redoing_a_point(tmp_path,
     the grid and one refinement point, the rerun keeps those records and ends where an
     uninterrupted run does."""
     cfg = tmp_path / "soft.toml"
-    cfg.write_text(SOFT)
+    cfg.write_text(SOFT_REFINED)
     clean = tmp_path / "clean"
     assert run(capsys, "run", cfg, "--out", clean, "-j", "1", "-q")[0] == 0
     ph = read_dataset(clean / "phase.nc")
@@ -299,7 +283,7 @@ def same_phase_group(a, b):
 def test_a_refinement_on_dask_gives_the_same_phase_dataset(tmp_path, capsys):
     distributed = pytest.importorskip("distributed")
     cfg = tmp_path / "soft.toml"
-    cfg.write_text(SOFT)
+    cfg.write_text(SOFT_REFINED)
     assert run(capsys, "run", cfg, "--out", tmp_path / "local", "-j", "1", "-q")[0] == 0
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
