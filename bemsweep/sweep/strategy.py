@@ -45,11 +45,14 @@ class Results:
         self.options = classifier_options
         self.ran = set()
         self._read = {}
+        self._status = {}  # a record's status, read once: only this run writes the store
 
     def needs_run(self, pid):
         if pid in self.ran:
             return False
-        status = self.store.status(pid)
+        if pid not in self._status:
+            self._status[pid] = self.store.status(pid)
+        status = self._status[pid]
         return status is None or (self.rerun and (status == "error" or (status == "failed" and self.retry_failed)))
 
     def summary(self, pid):
@@ -73,6 +76,7 @@ class Results:
         """The point has just been run (and its record written)."""
         self.ran.add(pid)
         self._read.pop(pid, None)
+        self._status.pop(pid, None)
 
 
 class Grid:
