@@ -98,20 +98,21 @@ def test_an_elastic_sphere_at_small_ca_has_the_exact_first_normal_stress_differe
     """Tank-treading at small Ca (docs/theory.md section 8): the homogeneous strain, D = 5Ca/4
     at theta = pi/4 - 3Ca/4, makes the interior stress's S_xx - S_zz = 15/2 Ca, and the
     material rotating at gammadot/2 through the steady shape adds -mu int (u n + n u) dS:
-    5 Ca; N1 = 25/2 Ca, and [eta] = 5/2 + O(Ca^2).  The full coupling, level 1, ros2 at
-    gammadot dt = 0.003125 (its tilt converges at about first order in dt): N1/Ca measured
-    12.69 (12.42 extrapolated in dt), [eta] - 5/2 = -0.0115 (the level's -0.0146 for a
-    rigid sphere).  The paper's split sees a rigid shape at theta = 45 degrees: N1 measured
-    1e-5 ~ Ca^2, no first-order N1 at all."""
+    5 Ca; N1 = 25/2 Ca, and [eta] = 5/2 + O(Ca^2).  The full coupling, level 1, rk2 at
+    gammadot dt = 0.0125 (within its stable step; converged: 12.470 at half the step):
+    N1/Ca measured 12.469, [eta] - 5/2 = -0.0116 (the level's -0.0146 for a rigid sphere).
+    (ros2, stiff at this step, loses an order on the rotating forcing: 14.5 at 0.0125.)
+    The paper's split sees a rigid shape at theta = 45 degrees: N1 measured 1e-5 ~ Ca^2,
+    no first-order N1 at all."""
     ds, c, full = run({**ELASTIC_SPHERE, "effects": {"deformation_velocity": True},
-                       "time": {"t_end": 3.0, "dt": 0.003125}})
+                       "time": {"t_end": 3.0, "dt": 0.0125, "scheme": "rk2"}})
     assert c.regime == "tank_treading"
     ca = ELASTIC_SPHERE["flow"]["capillary_number"]
-    assert 12.0 < full["normal_stress_1"][0] / ca < 13.2
-    assert -0.015 < full["intrinsic_viscosity"][0] - 2.5 < -0.008
+    assert 12.35 < full["normal_stress_1"][0] / ca < 12.6  # theory 12.5 + O(Ca)
+    assert -0.013 < full["intrinsic_viscosity"][0] - 2.5 < -0.010
     # N2 at O(Ca) also holds the strain-times-stress terms that a linear model leaves open:
-    # regression value (this code, level 1, dt 0.003125, 2026-12): N2/Ca = -3.67
-    assert -3.9 < full["normal_stress_2"][0] / ca < -3.45
+    # regression value (this code, level 1, rk2 at dt 0.0125, 2026-12): N2/Ca = -3.56
+    assert -3.65 < full["normal_stress_2"][0] / ca < -3.47
     _, c, split = run({**ELASTIC_SPHERE, "time": {"t_end": 10.0, "dt": 0.05}})
     assert c.regime == "tank_treading"
     assert abs(split["normal_stress_1"][0]) < 5e-3 * ca  # measured 1e-5
