@@ -282,7 +282,7 @@ class RigidBodySolver:
         the pressure of the (rigid) interior flow, whose level the null-space constraint
         fixed arbitrarily.  Subtracting that interior pressure leaves the traction of the
         fluid with zero pressure at infinity, which is what loads an elastic body."""
-        F, T, _, M = self._functionals
+        F, T, _, _ = self._functionals
         p_in = float(self._interior_pressure_row @ density.reshape(-1))
         f = density - p_in * self.disc.target_normals
         fv = f.reshape(-1)

@@ -13,7 +13,7 @@ exactly (``bemsweep.elastic``).
 import numba as nb
 import numpy as np
 
-from bemsweep.kernels.stokes import separation, store9
+from bemsweep.kernels.stokes import separation
 
 _JIT = dict(cache=True, nogil=True, fastmath=True, error_model="numpy")
 

@@ -106,9 +106,13 @@ def _point(results, pid):
     return STATUS.index(run_status if run_status in STATUS[1:] else "failed"), c.regime_code, c.reason, values
 
 
+def _axis_attrs(axis):
+    return {"long_name": axis.key, "sweep_key": axis.key,
+            **({"units": AXIS_UNITS[axis.name]} if axis.name in AXIS_UNITS else {})}
+
+
 def _axis_coord(axis, values):
-    return (axis.name, np.array(values), {"long_name": axis.key, "sweep_key": axis.key,
-                                          **({"units": AXIS_UNITS[axis.name]} if axis.name in AXIS_UNITS else {})})
+    return (axis.name, np.array(values), _axis_attrs(axis))
 
 
 def _grid_transition(config):
@@ -160,9 +164,9 @@ def _refinement(config, spec, brackets, results):
     n = len(rows)
     others = [a for a in config.axes if a.key != spec.axis]
     data = {a.name: ("points", np.array([a.values[idx[i]] for idx, *_ in rows]) if n else np.array([], float),
-                     _axis_coord(a, ())[2]) for i, a in enumerate(others)}
+                     _axis_attrs(a)) for i, a in enumerate(others)}
     axis = next(a for a in config.axes if a.key == spec.axis)
-    data[axis.name] = ("points", np.array([v for _, v, *_ in rows], dtype=float), _axis_coord(axis, ())[2])
+    data[axis.name] = ("points", np.array([v for _, v, *_ in rows], dtype=float), _axis_attrs(axis))
     data["point_id"] = ("points", np.array([pid for _, _, pid, _ in rows], dtype=str),
                         {"long_name": "the point's record: runs/<point_id>.nc"})
     data["regime"] = ("points", np.array([f[1] for *_, f in rows], dtype=np.int8), REGIME_ATTRS)
