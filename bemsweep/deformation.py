@@ -3,9 +3,9 @@ and the rate of change of its elastic displacement (beyond the paper's split).
 
 Model (quasi-static elasticity, viscous fluid).  The elastic state u (body-frame
 displacement of the reference nodes) sets the traction on the surface, the one that
-produces u: f = G A u (:meth:`ElasticCompliance.traction`).  The fluid then gives the
-surface velocity v for that traction from the direct boundary integral equation of the
-exterior flow (Green's representation, x0 on S, n out of the body, f = sigma . n the
+holds the body in that state (the solid model's, ``bemsweep.solids``: linear or
+neo-Hookean).  The fluid then gives the surface velocity v for that traction from the
+direct boundary integral equation of the exterior flow (Green's representation, x0 on S, n out of the body, f = sigma . n the
 traction of the fluid on the body, p = 0 at infinity):
 
     1/2 v(x0) - K v(x0) = u_inf(x0) - (1/(8 pi mu)) int_S G^W(x0, y) f(y) dS(y),
@@ -23,10 +23,10 @@ by the reciprocal theorem with the unit point source at an interior point c
 
 which fixes the volume flux int v . n dS (a compressible particle breathes through it).
 
-Then v = U + Omega x (x - c) + R u_dot, the rigid part fixed by the compliance's gauge
-C u_dot = 0 (int u_dot dS = 0, int (X - X_c) x u_dot dS = 0 on the reference shape), gives
-the body-frame rate u_dot.  The map u -> u_dot is a relaxation at a rate ~ G / mu;
-an explicit step of it is stable only for gamma_dot dt <~ Ca (see :func:`largest_stable_dt`).
+Then v = U + Omega x (x - c) + R u_dot, the rigid part fixed by the solid's gauge
+(six functionals of u_dot on the reference shape), gives the body-frame rate u_dot.
+The map u -> u_dot is a relaxation at a rate ~ G / mu; an explicit step of it is stable
+only for gamma_dot dt <~ Ca (see :func:`largest_stable_dt`).
 
 Units: lengths a, times 1/gamma_dot, stresses mu gamma_dot (so G = 1/Ca and mu = 1
 by default).  Fields are (n, 3) at the collocation points of the fluid (lab frame) or
@@ -46,7 +46,7 @@ from bemsweep.errors import InputError
 from bemsweep.fluid import RigidBodySolver, shear_flow, stresslet
 from bemsweep.kernels import blake_image_pressure, stokeslet_pressure
 from bemsweep.function_space import DEFAULT_ELEMENTS
-from bemsweep.rigid_motion import cross_matrix, rigid_modes
+from bemsweep.rigid_motion import rigid_modes
 from bemsweep.timesteppers import largest_stable_dt
 
 
@@ -244,8 +244,8 @@ class DeformationRate:
 
     velocity: np.ndarray  # U (3,), lab frame: of the body point c + R X_c
     angular_velocity: np.ndarray  # Omega (3,), lab frame
-    traction_rate: np.ndarray  # t_dot (3 Nv,), body frame, corner values: the state's rate
-    displacement_rate: np.ndarray  # u_dot = C t_dot / G (Nn, 3), body frame, at every node
+    coordinate_rate: np.ndarray  # q_dot, the solid's coordinate (linear: the corner traction, body frame)
+    displacement_rate: np.ndarray  # u_dot (Nn, 3), body frame, at every node
     traction: np.ndarray  # (Nv, 3) lab frame, the balanced elastic traction on the fluid's corners
     surface_velocity: np.ndarray  # (Nv, 3) lab frame
     imbalance: float  # |net force, torque| of the elastic traction on the placed shape, removed
@@ -253,34 +253,28 @@ class DeformationRate:
 
 
 class DeformationModel:
-    """The deformation-velocity coupling of one particle, in the split's own spaces.
+    """The deformation-velocity coupling of one particle: the traction its solid exerts,
+    the fluid's answer, and the rate of the solid's coordinate.
 
-    The elastic state is the body-frame traction t at the mesh corners (linear, the
-    fluid's density space); the displacement at every node is its elastic response
-    u = C t / G (C: the compliance's corner response, quadratic displacement for
-    ``elastic_order`` 2), so the shape is as smooth as the split's.  The fluid solves the
-    direct equation at linear density for the velocity v at the corners; its body-frame
-    rate splits as R^T v = U + Omega x (X + u - X_c) + C_cc t_dot / G (C_cc: C's corner
-    rows), with t_dot balanced (B t_dot = 0), which gives the rigid motion and t_dot.
-    A piecewise-linear displacement would instead kink at every edge, and its elastic
-    traction would load the fluid with spurious stiff modes.
-
-    ``compliance`` is the body's :class:`ElasticCompliance` (reference shape, body
-    frame); ``shear_modulus`` G in units of mu gamma_dot (= 1/Ca).  A state is (centroid
-    c, rotation R body -> lab, displacement u (Nn, 3) body frame, in the range of C);
-    its surface is x = c + R (X + u).  ``recycled_lu``: a :class:`RecycledLU` for the fluid's
-    single right-hand sides along a trajectory.
+    ``solid`` is the body's solid model (``bemsweep.solids``: the reference shape, the
+    traction of a state, the split of a velocity into the rigid motion and the
+    coordinate's rate).  The fluid solves the direct equation at linear density for the
+    velocity v at the corners; the solid turns its body-frame value R^T v into
+    (U, Omega) and the coordinate rate.  A state is (centroid c, rotation R body -> lab,
+    displacement u (Nn, 3) body frame); its surface is x = c + R (X + u).
+    ``recycled_lu``: a :class:`RecycledLU` for the fluid's single right-hand sides along a
+    trajectory.
     """
 
-    def __init__(self, compliance, shear_modulus, *, wall=False, viscosity=1.0, quadrature=None, recycled_lu=None):
-        if not shear_modulus > 0:
-            raise InputError(f"shear modulus {shear_modulus!r}: must be > 0 (Ca = 0 is a rigid body)")
-        self.compliance = compliance
-        self.body = compliance.mesh
-        self.shear_modulus = float(shear_modulus)
+    def __init__(self, solid, *, wall=False, viscosity=1.0, quadrature=None, recycled_lu=None):
+        if not solid.shear_modulus > 0:
+            raise InputError(f"shear modulus {solid.shear_modulus!r}: must be > 0 (Ca = 0 is a rigid body)")
+        self.solid = solid
+        self.body = solid.body
+        self.shear_modulus = solid.shear_modulus
         self.wall = bool(wall)
         self.viscosity = float(viscosity)
-        self.elements = "curved_linear" if compliance.mesh.curved else "flat_linear"
+        self.elements = "curved_linear" if self.body.curved else "flat_linear"
         self.quadrature = quadrature
         self.recycled_lu = recycled_lu
 
@@ -290,58 +284,6 @@ class DeformationModel:
     def fluid(self, mesh, validate=True, frame=None):
         return SurfaceVelocitySolver(mesh, wall=self.wall, viscosity=self.viscosity, elements=self.elements,
                                      quadrature=self.quadrature, validate=validate, recycled_lu=self.recycled_lu, frame=frame)
-
-    # ------------------------------------------------------------ the elastic state at the corners
-    @cached_property
-    def _corner_system(self):
-        """C (3 Nn, 3 Nv), G = 1, and the LU of [[C_cc, M0], [B, 0]]: C_cc the corner rows of
-        C, M0 the reference rigid modes at the corners (the rotations about X_c), B (6, 3 Nv)
-        the balance of a corner traction (the functionals C's own projection uses)."""
-        ec = self.compliance
-        C = ec.corner_response
-        nv3 = 3 * self.body.n_vertices
-        B = ec.corner_balance
-        M0 = rigid_modes(self.body.vertices, ec.center)
-        A = np.zeros((nv3 + 6, nv3 + 6))
-        A[:nv3, :nv3] = C[:nv3]
-        A[:nv3, nv3:] = M0
-        A[nv3:, :nv3] = B
-        return C, sla.lu_factor(A, check_finite=False)
-
-    def traction_displacement(self, traction):
-        """Node displacement (Nn, 3) of a body-frame corner traction (3 Nv,) or (3 Nv, k)
-        -> (3 Nn, k): u = C t / G."""
-        C, _ = self._corner_system
-        u = C @ traction / self.shear_modulus
-        return u.reshape(-1, 3) if np.ndim(traction) == 1 else u
-
-    def elastic_traction(self, displacement):
-        """The balanced body-frame corner traction (3 Nv,) whose response is ``displacement``
-        (Nn, 3) (in the range of C; its corner values decide)."""
-        _, lu = self._corner_system
-        nv3 = 3 * self.body.n_vertices
-        rhs = np.zeros(nv3 + 6)
-        rhs[:nv3] = self.shear_modulus * np.asarray(displacement, float)[: self.body.n_vertices].reshape(-1)
-        return sla.lu_solve(lu, rhs, check_finite=False)[:nv3]
-
-    def _split(self, displacement, w):
-        """Body-frame corner velocities w (3 Nv, k) -> rigid (6, k) (U, Omega, body frame)
-        and t_dot (3 Nv, k): C_cc t_dot / G + M(u) (U, Omega) = w, B t_dot = 0, with M(u) the
-        rigid modes of the deformed corners.  M(u) = M0 + D(u), D in the rotation columns
-        only: one LU of the reference system and a 6x6 correction (Woodbury)."""
-        _, lu = self._corner_system
-        nv = self.body.n_vertices
-        nv3 = 3 * nv
-        k = w.shape[1]
-        D = np.zeros((nv3 + 6, 6))
-        D[:nv3, 3:] = -cross_matrix(np.asarray(displacement, float)[:nv]).reshape(nv3, 3)  # e_k x u
-        rhs = np.zeros((nv3 + 6, k))
-        rhs[:nv3] = w
-        x0 = sla.lu_solve(lu, rhs, check_finite=False)
-        Z = sla.lu_solve(lu, D, check_finite=False)
-        coef = np.linalg.solve(np.eye(6) + Z[nv3:], x0[nv3:])
-        x = x0 - Z @ coef
-        return coef, self.shear_modulus * x[:nv3]
 
     def _traction(self, fluid, rotation, t_body):
         """Balanced lab traction (3 Nv, k) on the fluid's corners of body-frame corner
@@ -368,28 +310,29 @@ class DeformationModel:
             fluid = self.fluid(self.surface(centroid, R, displacement), frame=R)
         if ambient is None:
             ambient = shear_flow(fluid.disc.targets, shear_rate)
-        f, load = self._traction(fluid, R, self.elastic_traction(displacement)[:, None])
+        f, load = self._traction(fluid, R, self.solid.traction(displacement)[:, None])
         v = fluid.solve(f, np.asarray(ambient, float).reshape(-1, 1))
-        coef, tdot = self._split(displacement, self._body_velocity(R, v))
+        coef, qdot = self.solid.split(displacement, self._body_velocity(R, v))
         scale = np.abs(f).max() * fluid.disc.weights.sum() + 1e-300
-        udot = self.traction_displacement(tdot[:, 0])
+        udot = self.solid.coordinate_displacement(qdot[:, 0])
         # the corners' deformation velocity, lab frame (the corners are the first nodes)
         S = stresslet(fluid.disc, centroid, f.reshape(-1, 3), udot[: self.body.n_vertices] @ R.T, self.viscosity)
-        return DeformationRate(R @ coef[:3, 0], R @ coef[3:, 0], tdot[:, 0], udot, f.reshape(-1, 3), v.reshape(-1, 3),
+        return DeformationRate(R @ coef[:3, 0], R @ coef[3:, 0], qdot[:, 0], udot, f.reshape(-1, 3), v.reshape(-1, 3),
                                float(np.abs(load).max() / scale), S)
 
     def jacobian(self, centroid, rotation, displacement, fluid=None):
-        """Matrix (3 Nv, 3 Nv): the linear map t -> t_dot of the elastic relaxation at this
-        state's shape (the ambient flow and the shape's own dependence on t, both
-        O(gamma_dot), left out).  Its nonzero eigenvalues are the relaxation rates."""
+        """Matrix (n, n), n the solid's coordinate size: the linear map q -> q_dot of the
+        elastic relaxation at this state's shape (the ambient flow and the shape's own
+        dependence on q, both O(gamma_dot), left out).  Its nonzero eigenvalues are the
+        relaxation rates."""
         R = np.asarray(rotation, float)
         if fluid is None:
             fluid = self.fluid(self.surface(centroid, R, displacement), frame=R)
         n3 = 3 * self.body.n_vertices
-        f, _ = self._traction(fluid, R, np.eye(n3))
+        f, _ = self._traction(fluid, R, self.solid.traction_jacobian(displacement))
         v = sla.lu_solve(fluid.lu, np.vstack([fluid.single_layer_product(f), fluid.flux_rows[1] @ f]),
                          check_finite=False)[:n3]
-        return self._split(displacement, self._body_velocity(R, v))[1]
+        return self.solid.split(displacement, self._body_velocity(R, v))[1]
 
     def spectrum(self, centroid, rotation, displacement, count=None, fluid=None):
         """Eigenvalues (rates, units gamma_dot) of the relaxation t -> t_dot: all of them

@@ -29,11 +29,11 @@ import numpy as np
 import scipy.linalg as sla
 
 from bemsweep.deformation import DeformationModel
-from bemsweep.elastic import elastic_compliance
 from bemsweep.errors import InputError, MeshError
 from bemsweep.fixed_point import Anderson
 from bemsweep.fluid import RecycledLU, RigidBodySolver, shear_flow
 from bemsweep.observables import Record, Step, record
+from bemsweep.solids import solid_model
 from bemsweep.stops import GUARDS, RegimeWatch, StepFailure, strain_note
 from bemsweep.geometry import ellipsoid_mesh, inclination_rotation, spheroid_semi_axes
 from bemsweep.geometry.metrics import gap_element_size, taylor_deformation
@@ -88,7 +88,7 @@ class Rates:
     mesh: object  # the lab-frame surface it was solved on
     displacement_rate: np.ndarray | None = None  # du/dt (body frame), with the deformation velocity
     imbalance: float = 0.0  # relative traction imbalance removed, with the deformation velocity
-    traction_rate: np.ndarray | None = None  # dt/dt of the elastic corner traction, with the deformation velocity
+    coordinate_rate: np.ndarray | None = None  # the solid coordinate's rate, with the deformation velocity
     stresslet: np.ndarray | None = None  # (3, 3) lab frame, traceless (bemsweep.fluid.stresslet)
 
 
@@ -112,13 +112,14 @@ class ParticleModel:
 
     # ------------------------------------------------------------ pieces built once
     @cached_property
-    def compliance(self):
-        return elastic_compliance(self.body, self.scene.particle.poisson_ratio, order=self.scene.mesh.elastic_order)
+    def solid(self):
+        """The particle's solid model (``particle.material``, ``bemsweep.solids``)."""
+        return solid_model(self.scene, self.body, 1.0 / self.ca)
 
     @cached_property
     def deformation(self):
-        """The deformation-velocity coupling; its fluid elements match the displacement's order."""
-        return DeformationModel(self.compliance, 1.0 / self.ca, wall=self.wall, recycled_lu=self.fluid_lu)
+        """The deformation-velocity coupling on the scene's solid."""
+        return DeformationModel(self.solid, wall=self.wall, recycled_lu=self.fluid_lu)
 
     @cached_property
     def body_solver(self):
@@ -180,7 +181,7 @@ class ParticleModel:
             r = self.deformation.rate(state.centroid, R, state.displacement,
                                       fluid=self.deformation.fluid(mesh, validate=False, frame=R))
             return Rates(r.velocity, r.angular_velocity, None, mesh, r.displacement_rate, r.imbalance,
-                         r.traction_rate, r.stresslet)
+                         r.coordinate_rate, r.stresslet)
         solver = RigidBodySolver(mesh, wall=self.wall, elements=self.scene.mesh.elements, center=state.centroid,
                                  validate=False, recycled_lu=self.fluid_lu, frame=R)
         m = solver.mobility()
@@ -191,9 +192,7 @@ class ParticleModel:
         imbalance that the projection removed."""
         if self.ca == 0.0:
             return np.zeros_like(self.body.nodes), 0.0
-        u, imb = self.compliance.displacement(traction_body, shear_modulus=1.0 / self.ca, order=self.fluid_order)
-        scale = np.abs(traction_body).max() * self.compliance.disc.weights.sum() + 1e-300
-        return u, imb.relative(scale)
+        return self.solid.response(traction_body, self.fluid_order)
 
     def new_displacement(self, state, dt, traction_body, rate, rates):
         """The displacement at the end of a step, and the imbalance removed: the elastic
@@ -211,7 +210,7 @@ class ParticleModel:
 
     # ------------------------------------------------------------ the linearly implicit step
     def relaxation_solve(self, dt, vector):
-        """W^-1 vector, W = I - gamma dt J, J the elastic relaxation t -> t_dot of the
+        """W^-1 vector, W = I - gamma dt J, J the elastic relaxation q -> q_dot of the
         first state of the run (rotated with the body: J is a body-frame map).  Frozen:
         the scheme is a W-method, second order for any J, and stable while J misjudges
         the stiffness by less than a factor ~6.8 (bemsweep.timesteppers.Rosenbrock2)."""
@@ -229,11 +228,15 @@ class ParticleModel:
         state = self.initial_state()
         return self.deformation.jacobian(state.centroid, state.rotation, state.displacement)
 
-    def traction_displacement(self, traction_rate):
-        """The node displacement (Nn, 3) of a corner-traction increment (the state's coordinate)."""
-        return self.deformation.traction_displacement(traction_rate)
+    def coordinate_displacement(self, increment):
+        """The node displacement (Nn, 3) of an increment of the solid's coordinate."""
+        return self.solid.coordinate_displacement(increment)
 
     def move(self, state, velocity, angular_velocity, dt, displacement):
+        """The state after a step; with the deformation velocity the solid settles the
+        nodes that its coordinate does not set."""
+        if self.deformation_velocity:
+            displacement = self.solid.settle(displacement)
         return State(state.time + dt, state.centroid + dt * np.asarray(velocity),
                      rotation_matrix(dt * np.asarray(angular_velocity)) @ state.rotation, displacement)
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from bemsweep.errors import InputError
 from bemsweep.function_space import ELEMENT_TYPES
+from bemsweep.solids import MATERIALS
 
 SHAPES = ("sphere", "prolate", "oblate", "ellipsoid")
 #: the thinnest body (minor over major axis) a scene may ask for
@@ -64,6 +65,7 @@ class Particle:
     aspect_ratio: float = 1.0
     semi_axes: tuple = (1.0, 1.0, 1.0)
     poisson_ratio: float = 0.3
+    material: str = "linear"  # the solid model (bemsweep.solids): "linear" (the paper's) or "neo_hookean"
     orientation: float | tuple = 0.0  # inclination (deg) in the shear plane, or a 3-D rotation vector (deg)
     strain_limit: float = 0.1  # beyond this edge strain the run carries a small-strain warning
 
@@ -82,7 +84,10 @@ class Particle:
         if min(axes) < MIN_ASPECT_RATIO * max(axes):
             raise InputError(f"particle.semi_axes = {list(axes)!r}: the smallest over the largest must be at least "
                              f"{MIN_ASPECT_RATIO:g} (a thinner body is past what the mesh resolves)")
-        _number("particle.poisson_ratio", self.poisson_ratio, 0.0, 0.5, hi_open=True)
+        _choice("particle.material", self.material, MATERIALS)
+        # a linear solid cannot be incompressible (its Kelvin kernels diverge); the mixed
+        # neo-Hookean element can (0.5: J = 1 exactly)
+        _number("particle.poisson_ratio", self.poisson_ratio, 0.0, 0.5, hi_open=self.material == "linear")
         _number("particle.strain_limit", self.strain_limit, 0.0, 1.0, lo_open=True)
         if isinstance(self.orientation, tuple):
             if len(self.orientation) != 3:
@@ -193,7 +198,7 @@ SHAPE_UPDATE_KEYS = ("fixed_point_iterations", "fixed_point_tolerance", "contrac
 #: scene keys added after point ids were first stored -> the value that gives the results
 #: from before the key existed: a point at that value keeps the id it had then (a new key
 #: goes here; never change an entry)
-KEYS_ADDED_LATER = {"time.stop_when_decided": False}
+KEYS_ADDED_LATER = {"time.stop_when_decided": False, "particle.material": "linear"}
 
 
 @dataclass(frozen=True)
@@ -234,6 +239,9 @@ class Scene:
             raise InputError("time.scheme = 'ros2': linearly implicit in the elastic relaxation of the full "
                              "coupling (effects.deformation_velocity = true); the paper's split takes euler, ab2 "
                              "or rk2")
+        if self.particle.material != "linear" and self.is_elastic and not self.effects.deformation_velocity:
+            raise InputError(f"particle.material = {self.particle.material!r}: needs the full coupling "
+                             "(effects.deformation_velocity = true); the paper's split is for the linear solid")
         return self
 
     def to_dict(self):
@@ -270,9 +278,12 @@ class Scene:
         if not self.is_elastic or self.full_coupling:  # the split's shape update only
             for k in SHAPE_UPDATE_KEYS:
                 d["time"].pop(k, None)  # (None: already out as a key added later)
+        if self.particle.material != "linear":
+            d["mesh"].pop("elastic_order")  # the linear solid's BEM order
         if not self.is_elastic:
             p.pop("poisson_ratio")
-            d["mesh"].pop("elastic_order")
+            p.pop("material", None)
+            d["mesh"].pop("elastic_order", None)
             d["flow"].pop("capillary_number")
             d["effects"] = {"wall": self.has_wall}
         return d

@@ -4,7 +4,7 @@ A stepper advances a particle state by one step from the rates of that state (an
 for multistep schemes, those of the step before).  It talks to the model through a few
 methods only (:class:`bemsweep.dynamics.ParticleModel`): ``rates(state)``,
 ``new_displacement(state, dt, traction_body, rate, rates)``, ``move(...)`` and, for the
-linearly implicit scheme, ``relaxation_solve(dt, vector)`` and ``traction_displacement``.
+linearly implicit scheme, ``relaxation_solve(dt, vector)`` and ``coordinate_displacement``.
 
 Stability is stated once per scheme, as the amplification |R(z)| of one step on
 y' = lambda y (z = lambda dt); :func:`largest_stable_dt` turns a spectrum into the
@@ -148,8 +148,8 @@ ROS2_GAMMA = 1.0 + 1.0 / np.sqrt(2.0)
 class Rosenbrock2(TimeStepper):
     """Linearly implicit in the elastic relaxation, explicit in the rigid motion.
 
-    With W = I - gamma dt J, J an approximation of the relaxation Jacobian d(t_dot)/dt
-    (the elastic traction t is the coordinate; :meth:`ParticleModel.relaxation_solve`):
+    With W = I - gamma dt J, J an approximation of the relaxation Jacobian d(q_dot)/dq
+    (q the solid's coordinate, ``bemsweep.solids``; :meth:`ParticleModel.relaxation_solve`):
         W k1 = f(y),  W k2 = f(y + dt k1) - 2 k1,  y+ = y + dt (3/2 k1 + 1/2 k2).
     Second order for *any* W (a W-method), so J may be frozen: it is computed once per
     run.  L-stable with the exact J; with J = J_true / s the stiff limit is
@@ -166,14 +166,14 @@ class Rosenbrock2(TimeStepper):
         return abs(1.0 + 2.0 * z * a + 0.5 * (z * a) ** 2 - z * a * a)
 
     def __call__(self, model, state, rates, dt, previous):
-        if rates.traction_rate is None:  # rigid: no stiff part, W = I
+        if rates.coordinate_rate is None:  # rigid: no stiff part, W = I
             return SCHEMES["rk2"](model, state, rates, dt, previous)
-        k1 = model.relaxation_solve(dt, rates.traction_rate)
+        k1 = model.relaxation_solve(dt, rates.coordinate_rate)
         stage = model.move(state, rates.velocity, rates.angular_velocity, dt,
-                           state.displacement + dt * model.traction_displacement(k1))
+                           state.displacement + dt * model.coordinate_displacement(k1))
         r2 = model.rates(stage)
-        k2 = model.relaxation_solve(dt, r2.traction_rate - 2.0 * k1)
-        u = state.displacement + dt * model.traction_displacement(1.5 * k1 + 0.5 * k2)
+        k2 = model.relaxation_solve(dt, r2.coordinate_rate - 2.0 * k1)
+        u = state.displacement + dt * model.coordinate_displacement(1.5 * k1 + 0.5 * k2)
         U = 0.5 * (rates.velocity + r2.velocity)
         W = 0.5 * (rates.angular_velocity + r2.angular_velocity)
         return model.move(state, U, W, dt, u), r2.imbalance

@@ -95,9 +95,9 @@ class _SectionTimer:
             setattr(cls, attr, fun)
 
 
-def _timed_run(scene, compliance, sections):
-    """(wall time, seconds per section, the model) of one simulate(scene); the elastic
-    operator (built once per particle) is shared between runs, outside the timings."""
+def _timed_run(scene, solid, sections):
+    """(wall time, seconds per section, the model) of one simulate(scene); the solid
+    (its operators built once per particle) is shared between runs, outside the timings."""
     from bemsweep.dynamics import ParticleModel, simulate
 
     models = []
@@ -105,7 +105,7 @@ def _timed_run(scene, compliance, sections):
 
     def keep(self, scene, _init=init):
         _init(self, scene)
-        self.__dict__["compliance"] = compliance
+        self.__dict__["solid"] = solid
         models.append(self)
 
     timer = _SectionTimer(**sections)
@@ -131,8 +131,9 @@ def _model_bytes(model):
         return 0
 
     total = 0
-    ec = model.__dict__.get("compliance")
-    for holder in (ec, model.__dict__.get("deformation"), model, model.fluid_lu):
+    solid = model.__dict__.get("solid")
+    ec = getattr(solid, "compliance", None)
+    for holder in (ec, solid, model.__dict__.get("deformation"), model, model.fluid_lu):
         if holder is not None:
             total += sum(size(v) for v in vars(holder).values())
     return total
@@ -148,6 +149,7 @@ def step_cost_table(levels, out_png):
     from bemsweep.dynamics import ParticleModel
     from bemsweep.operators import Discretisation
     from bemsweep.scene import scene_from_dict
+    from bemsweep.solids.linear import LinearSolid
 
     print("\n## Coupled step (prolate r = 0.8, Ca = 0.1, nu = 0.3, h = 3, gamma_dot dt = 0.05): "
           "the split (rk2) and the full coupling (ros2), split inside the run")
@@ -165,22 +167,22 @@ def step_cost_table(levels, out_png):
                                   "mesh": {"level": level, "elastic_order": order},
                                   "time": {"t_end": 0.05, "dt": 0.05, **({} if full else {"scheme": "rk2"})}})
             longer = sc.replace(**{"time.t_end": 0.05 * (1 + n)})
-            compliance = ParticleModel(sc).compliance
-            compliance._system  # noqa: B018 - build it once, outside the timings
+            solid = ParticleModel(sc).solid
+            solid.compliance._system  # noqa: B018 - build it once, outside the timings
             fluid = ((SurfaceVelocitySolver, "solve", None) if full
                      else (__import__("bemsweep.fluid").fluid.RigidBodySolver, "_solve_mobility", None))
             sections = dict(assembly=(Discretisation, "assemble", lambda a: "assembly " + a[1]), fluid=fluid)
             if full:
-                sections.update(traction=(DeformationModel, "elastic_traction", None),
-                                rigid=(DeformationModel, "_split", None),
-                                shape=(DeformationModel, "traction_displacement", None),
+                sections.update(traction=(LinearSolid, "traction", None),
+                                rigid=(LinearSolid, "split", None),
+                                shape=(LinearSolid, "coordinate_displacement", None),
                                 implicit=(ParticleModel, "relaxation_solve", None))
             else:
-                sections.update(elastic=(ParticleModel, "displacement", None))
-            _timed_run(sc, compliance, sections)  # compile, warm
+                sections.update(elastic=(LinearSolid, "response", None))
+            _timed_run(sc, solid, sections)  # compile, warm
             best = None
             for _ in range(3 if level <= 3 else 1):
-                (one, sec_one, _), (whole, sec_whole, model) = (_timed_run(s, compliance, sections)
+                (one, sec_one, _), (whole, sec_whole, model) = (_timed_run(s, solid, sections)
                                                                 for s in (sc, longer))
                 step = (whole - one) / n  # the difference removes the one-off work (first LU, first step)
                 if best is None or step < best[0]:

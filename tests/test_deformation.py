@@ -8,6 +8,7 @@ from bemsweep.elastic import elastic_compliance
 from bemsweep.fluid import RigidBodySolver
 from bemsweep.geometry import ellipsoid_mesh, icosphere, inclination_rotation, place
 from bemsweep.operators import Discretisation
+from bemsweep.solids.linear import LinearSolid
 from bemsweep.timesteppers import SCHEMES, largest_stable_dt
 
 NU = 0.3
@@ -121,7 +122,7 @@ def sphere_models():
     """Level-1 sphere, quadratic displacement, the fluid at linear density (corners)."""
     body = icosphere(1)
     ec = elastic_compliance(body, NU)
-    return {Ca: DeformationModel(ec, 1.0 / Ca) for Ca in (0.05, 0.1)}
+    return {Ca: DeformationModel(LinearSolid(ec, 1.0 / Ca)) for Ca in (0.05, 0.1)}
 
 
 def mode_rates(model, fluid=None):
@@ -153,7 +154,7 @@ RESIDUALS = {1: (5.1e-3, 1.04e-2, 9.9e-3)}
 
 def test_sphere_relaxation_rates_are_the_exact_ones_and_scale_with_1_over_ca(sphere_models):
     rates = {Ca: mode_rates(m) for Ca, m in sphere_models.items()}
-    fine = mode_rates(DeformationModel(elastic_compliance(icosphere(2), NU), 20.0))
+    fine = mode_rates(DeformationModel(LinearSolid(elastic_compliance(icosphere(2), NU), 20.0)))
     for k, name in enumerate(("strain", "toroidal", "breathing")):
         lam_ca, exact, resid = rates[0.05][name]
         for level, (lam, ex, res) in ((1, (lam_ca, exact, resid)), (2, fine[name])):
@@ -175,7 +176,7 @@ def test_relaxation_rates_converge_with_linear_elements():
     levels 2-3); the breathing rate is within 4e-4 (-7.8e-5, +3.8e-4; 1.4e-4 at level 3)."""
     errs = []
     for level in (1, 2):
-        model = DeformationModel(elastic_compliance(icosphere(level), NU, order=1), 20.0)
+        model = DeformationModel(LinearSolid(elastic_compliance(icosphere(level), NU, order=1), 20.0))
         errs.append([abs(lam / exact - 1) for lam, exact, _ in mode_rates(model).values()])
     errs = np.array(errs)
     orders = np.log2(errs[0, :2] / errs[1, :2])
@@ -186,7 +187,7 @@ def test_relaxation_rates_converge_with_linear_elements():
 
 def test_largest_stable_dt_is_set_by_the_breathing_mode_and_scales_with_ca(sphere_models):
     # every eigenvalue (dense, linear elements, 126 unknowns): relaxation only, no growing mode
-    small = DeformationModel(elastic_compliance(icosphere(1), NU, order=1), 20.0)
+    small = DeformationModel(LinearSolid(elastic_compliance(icosphere(1), NU, order=1), 20.0))
     u0 = np.zeros_like(small.body.nodes)
     ev = small.spectrum(np.zeros(3), np.eye(3), u0)
     rho = np.abs(ev).max()
@@ -231,7 +232,7 @@ def test_the_papers_steady_state_is_the_small_ca_limit_of_the_coupled_model():
     f = RigidBodySolver(body).mobility().traction  # at the corners: the coupling's own traction space
     ratios, turn = [], []
     for Ca in (0.01, 0.04):
-        m = DeformationModel(ec, 1.0 / Ca)
+        m = DeformationModel(LinearSolid(ec, 1.0 / Ca))
         u, _ = ec.displacement(f, shear_modulus=1.0 / Ca)
         start = m.rate(np.zeros(3), np.eye(3), np.zeros_like(u))
         steady = m.rate(np.zeros(3), np.eye(3), u)
@@ -255,7 +256,7 @@ def test_the_wall_slows_the_breathing_mode_and_the_unbounded_rate_returns_far_fr
     stiffest, falls below -3K/(4 mu) near the wall and returns to it far away (so does
     the largest stable step)."""
     Ca = 0.05
-    m = DeformationModel(sphere_models[Ca].compliance, 1.0 / Ca, wall=True)
+    m = DeformationModel(LinearSolid(sphere_models[Ca].solid.compliance, 1.0 / Ca), wall=True)
     u0 = np.zeros_like(m.body.nodes)
     free = (1 + NU) / (2 * (1 - 2 * NU))
     rho = {}
