@@ -152,7 +152,7 @@ class SurfaceVelocitySolver:
     """
 
     def __init__(self, mesh, *, wall=False, viscosity=1.0, elements=DEFAULT_ELEMENTS, quadrature=None,
-                 source=None, validate=True, rigid=None, recycled_lu=None, frame=None):
+                 source=None, validate=True, rigid=None, recycled_lu=None, frame=None, incompressible=False):
         if rigid is None:
             rigid = RigidBodySolver(mesh, wall=wall, viscosity=viscosity, elements=elements, quadrature=quadrature,
                                     validate=validate)
@@ -164,6 +164,7 @@ class SurfaceVelocitySolver:
         self.viscosity = rigid.viscosity
         self.disc = rigid.disc
         self.source = mesh.centroid if source is None else np.asarray(source, dtype=float)
+        self.incompressible = bool(incompressible)
         # a RecycledLU solves single right-hand sides by GMRES; frame: this body's rotation
         self.recycled_lu = recycled_lu
         self.frame = np.eye(3) if frame is None else np.asarray(frame, dtype=float)
@@ -184,7 +185,12 @@ class SurfaceVelocitySolver:
     @cached_property
     def flux_rows(self):
         """Rows (a, b), each (3 ndof,), of the flux condition a . v = b . f:
-        a = int phi f' dS, b = int phi u' dS for the unit point source at ``source``."""
+        a = int phi f' dS, b = int phi u' dS for the unit point source at ``source``.
+        An incompressible body's flux is zero instead, whatever its traction's uniform
+        pressure (which the fluid cannot tell from its own pressure level): a = int phi n dS,
+        b = 0."""
+        if self.incompressible:
+            return self.disc.normal_weights.reshape(-1), np.zeros(3 * self.disc.ndof)
         pts, nrm, _ = self.mesh.rule(FLUX_DEGREE)
         u, f = point_source(self.source, pts.reshape(-1, 3), nrm.reshape(-1, 3), self.wall, self.viscosity)
         shape = pts.shape
@@ -283,7 +289,8 @@ class DeformationModel:
 
     def fluid(self, mesh, validate=True, frame=None):
         return SurfaceVelocitySolver(mesh, wall=self.wall, viscosity=self.viscosity, elements=self.elements,
-                                     quadrature=self.quadrature, validate=validate, recycled_lu=self.recycled_lu, frame=frame)
+                                     quadrature=self.quadrature, validate=validate, recycled_lu=self.recycled_lu,
+                                     frame=frame, incompressible=self.solid.incompressible)
 
     def _traction(self, fluid, rotation, t_body):
         """Balanced lab traction (3 Nv, k) on the fluid's corners of body-frame corner

@@ -21,6 +21,7 @@ Only the effects a scene asks for are built: no wall, no image kernels; no elast
 operator once, in the body frame, and each step is one LU solve.
 """
 
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from functools import cached_property
 
@@ -90,6 +91,16 @@ class Rates:
     imbalance: float = 0.0  # relative traction imbalance removed, with the deformation velocity
     coordinate_rate: np.ndarray | None = None  # the solid coordinate's rate, with the deformation velocity
     stresslet: np.ndarray | None = None  # (3, 3) lab frame, traceless (bemsweep.fluid.stresslet)
+
+
+@contextmanager
+def solid_failure():
+    """A solid that cannot reach the state asked of it (an element inverted, its
+    equilibrium not found) stops the run, saying so."""
+    try:
+        yield
+    except MeshError as exc:
+        raise StepFailure(f"the solid: {exc}") from None
 
 
 class ParticleModel:
@@ -178,8 +189,9 @@ class ParticleModel:
         except MeshError as exc:
             raise StepFailure(f"invalid surface after the update: {exc}") from None
         if self.deformation_velocity:
-            r = self.deformation.rate(state.centroid, R, state.displacement,
-                                      fluid=self.deformation.fluid(mesh, validate=False, frame=R))
+            with solid_failure():
+                r = self.deformation.rate(state.centroid, R, state.displacement,
+                                          fluid=self.deformation.fluid(mesh, validate=False, frame=R))
             return Rates(r.velocity, r.angular_velocity, None, mesh, r.displacement_rate, r.imbalance,
                          r.coordinate_rate, r.stresslet)
         solver = RigidBodySolver(mesh, wall=self.wall, elements=self.scene.mesh.elements, center=state.centroid,
@@ -236,7 +248,8 @@ class ParticleModel:
         """The state after a step; with the deformation velocity the solid settles the
         nodes that its coordinate does not set."""
         if self.deformation_velocity:
-            displacement = self.solid.settle(displacement)
+            with solid_failure():
+                displacement = self.solid.settle(displacement)
         return State(state.time + dt, state.centroid + dt * np.asarray(velocity),
                      rotation_matrix(dt * np.asarray(angular_velocity)) @ state.rotation, displacement)
 

@@ -95,6 +95,12 @@ OBSERVABLES = {o.name: o for o in (
                lambda s: max_edge_strain(s.model.body, s.state.displacement) if s.model.ca else 0.0,
                phase=(PhaseField("max_strain", "1", "largest element-edge strain of the run",
                                  lambda ds: ds["max_strain"].values, "max"),)),
+    Observable("max_stretch", (), "1", "largest principal stretch in the solid (neo-Hookean; NaN for the linear "
+                                       "solid, whose measure is max_strain)",
+               lambda s: s.model.solid.largest_stretch(s.state.displacement) if s.model.ca else 1.0,
+               phase=(PhaseField("max_stretch", "1", "largest principal stretch in the solid over the run",
+                                 lambda ds: ds["max_stretch"].values if "max_stretch" in ds
+                                 else np.full(ds.sizes["time"], np.nan), "max"),)),
     Observable("shape_iterations", (), "1", "updates of the shape's fixed point in the step to this time "
                                             "(0: the lagged update)", lambda s: s.shape_iterations),
     Observable("stresslet", ("component", "component_2"), "mu gammadot a3",

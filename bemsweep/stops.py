@@ -90,5 +90,7 @@ def strain_note(model, rec):
     if not model.ca or not rec.max_strain:
         return ""
     strain = max(float(s) for s in rec.max_strain)
+    if model.scene.particle.material != "linear":  # finite strain: the stretch says how far
+        return f" (max edge strain so far {strain:.2g}, largest principal stretch {np.nanmax(rec.max_stretch):.3g})"
     limit = model.scene.particle.strain_limit
     return f" (max edge strain so far {strain:.2g}{'' if strain <= limit else f', past particle.strain_limit = {limit:g}'})"

@@ -115,7 +115,7 @@ def make_trajectory(record, scene, status, reason="", shapes=()):
     strain = data["max_strain"][1]
     limit = scene.particle.strain_limit
     attrs["max_strain"] = float(strain.max()) if strain.size else 0.0
-    if strain.size and strain.max() > limit:
+    if strain.size and strain.max() > limit and scene.particle.material == "linear":
         first = t[np.argmax(strain > limit)]
         attrs["warning"] = (f"max strain {strain.max():.3g} exceeds particle.strain_limit = {limit:g} "
                             f"(first at t = {first:.4g}): beyond the small-strain range of the linear model")

@@ -37,7 +37,8 @@ def synthetic(scene, *args, **kwargs):
         rec.stresslet.append(np.zeros((3, 3)))
         for name, value in (("time", t), ("inclination", theta), ("taylor_deformation", 0.1), ("volume", 4.19),
                             ("material_angle", 0.0), ("gap", np.nan), ("contraction", np.nan),
-                            ("traction_imbalance", 0.0), ("max_strain", 0.01), ("shape_iterations", 0.0)):
+                            ("traction_imbalance", 0.0), ("max_strain", 0.01), ("max_stretch", np.nan),
+                            ("shape_iterations", 0.0)):
             getattr(rec, name).append(np.array(value))
     return rec, "completed", "", []
 

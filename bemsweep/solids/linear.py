@@ -24,6 +24,7 @@ class LinearSolid:
 
     name = "linear"
     supports_split = True
+    incompressible = False  # (nu < 1/2: the Kelvin kernels)
 
     def __init__(self, compliance, shear_modulus):
         self.compliance = compliance
@@ -100,3 +101,7 @@ class LinearSolid:
         coef = np.linalg.solve(np.eye(6) + Z[nv3:], x0[nv3:])
         x = x0 - Z @ coef
         return coef, self.shear_modulus * x[:nv3]
+
+    def largest_stretch(self, displacement):
+        """Not measured: the small-strain solid's figure is the edge strain."""
+        return np.nan
