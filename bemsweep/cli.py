@@ -197,9 +197,10 @@ def run(config_file, out, jobs, scheduler, retry_failed, update, quiet, dry_run)
             click.echo(f"refinement along {config.transition.axis}: about {est.refinement} runs "
                        f"in {max(map(len, refinement), default=0)} rounds (one change per line assumed until "
                        "the grid is done)")
-        for (level, elements, eorder, wall), sec in est.seconds_per_point.items():
-            click.echo(f"  level {level} {elements}{', wall' if wall else ''}"
-                       f"{f', elastic order {eorder}' if eorder else ', rigid'}: {sec:.1f} s per point")
+        for (level, elements, solid, wall, full), sec in est.seconds_per_point.items():
+            solid = (f", {solid.replace('linear ', 'linear, elastic order ')}{', full coupling' if full else ''}"
+                     if solid else ", rigid")
+            click.echo(f"  level {level} {elements}{', wall' if wall else ''}{solid}: {sec:.1f} s per point")
         click.echo(f"estimated: {est.total_seconds / 60:.1f} min serial, {est.wall_seconds / 60:.1f} min on {jobs} jobs; "
                    f"memory per worker about {est.memory_bytes / 2**20:.0f} MiB")
         if any(scene.time.stop_when_decided for _, scene in config.points()):

@@ -46,8 +46,10 @@ def jeffery_angle(aspect_ratio, t):
     w = gammadot t p / (p^2 + 1), continued through every half turn (decreasing)."""
     p = 1.0 / aspect_ratio
     w = np.asarray(t, dtype=float) * p / (p**2 + 1.0)
-    branch = np.floor((w + np.pi) / (2.0 * np.pi))
-    return -(np.arctan2(np.sin(w) / p, np.cos(w)) + 2.0 * np.pi * branch)
+    # the branch from the reduced angle itself, so that the two agree at every half turn
+    reduced = np.remainder(w + np.pi, 2.0 * np.pi) - np.pi
+    branch = np.round((w - reduced) / (2.0 * np.pi))
+    return -(np.arctan2(np.sin(reduced) / p, np.cos(reduced)) + 2.0 * np.pi * branch)
 
 
 def jeffery_period(aspect_ratio):

@@ -56,6 +56,11 @@ BAD = [
     ({"particle": {"aspect_ratio": 1.2}}, "particle.aspect_ratio"),
     ({"particle": {"poisson_ratio": 0.5}}, r"particle.poisson_ratio = 0.5: must be in \[0, 0.5\)"),
     ({"particle": {"shape": "cube"}}, "particle.shape"),
+    ({"particle": {"material": "rubber"}}, "particle.material = 'rubber': must be one of linear, neo_hookean"),
+    ({"particle": {"material": "neo_hookean", "poisson_ratio": 0.51}},
+     r"particle.poisson_ratio = 0.51: must be in \[0, 0.5\]"),
+    ({"particle": {"material": "neo_hookean"}, "flow": {"capillary_number": 0.1}},
+     r"particle.material = 'neo_hookean': needs the full coupling \(effects.deformation_velocity = true\)"),
     ({"time": {"dt": 0.0}}, "time.dt"),
     ({"time": {"dt": -1.0}}, "time.dt"),
     ({"time": {"scheme": "rk9"}}, "time.scheme"),
@@ -108,3 +113,15 @@ def test_stored_scene_is_valid_toml(tmp_path):
 
     scene = scene_from_dict(tomllib.loads(GOOD))
     assert scene_from_dict(tomllib.loads(toml_dumps(scene.to_dict()))) == scene
+
+
+def test_the_material_is_part_of_an_elastic_points_identity_only():
+    """The linear solid keeps the ids stored before the key existed; neo_hookean changes the
+    id of an elastic point (and drops the linear solid's elastic order), not of a rigid one."""
+    elastic = {"flow": {"capillary_number": 0.1}, "effects": {"deformation_velocity": True}}
+    linear = scene_from_dict(elastic).identity()
+    assert "material" not in linear["particle"] and "elastic_order" in linear["mesh"]
+    nh = scene_from_dict({**elastic, "particle": {"material": "neo_hookean", "poisson_ratio": 0.5}}).identity()
+    assert nh["particle"]["material"] == "neo_hookean" and "elastic_order" not in nh["mesh"]
+    rigid = scene_from_dict({"particle": {"material": "neo_hookean"}})
+    assert rigid.identity() == scene_from_dict({}).identity()

@@ -28,9 +28,13 @@ class Estimate:
 
 
 def cost_class(scene):
-    """(level, elements, elastic order or 0 when rigid, wall)."""
-    return (scene.mesh.level, scene.mesh.elements, scene.mesh.elastic_order if scene.is_elastic else 0,
-            scene.has_wall)
+    """(level, elements, solid, wall, full coupling): the solid is its material and, for
+    the linear one, its elastic order; "" when rigid."""
+    solid = ""
+    if scene.is_elastic:
+        material = scene.particle.material
+        solid = f"{material} {scene.mesh.elastic_order}" if material == "linear" else material
+    return (scene.mesh.level, scene.mesh.elements, solid, scene.has_wall, scene.full_coupling)
 
 
 def relative_cost(scene):
