@@ -13,6 +13,8 @@ What a coupling asks of a solid (``bemsweep.deformation.DeformationModel``; the
   ``traction_jacobian(u)``, its derivative with respect to the coordinate;
 - ``split(u, w)``: body-frame corner velocities -> the rigid motion and the coordinate
   rate, in the solid's gauge (the rigid modes);
+- ``incompressible``: the fluid then holds the volume flux at zero;
+- ``largest_stretch(u)``: the finite-strain figure (NaN where the solid has none);
 - for the paper's split, where ``supports_split``: ``response(traction_body, order)``,
   the displacement under a traction and the relative imbalance removed.
 
@@ -29,8 +31,14 @@ def _linear(scene, body, shear_modulus):
     return LinearSolid(compliance, shear_modulus)
 
 
+def _neo_hookean(scene, body, shear_modulus):
+    from bemsweep.solids.neo_hookean_solid import NeoHookeanSolid
+
+    return NeoHookeanSolid(body, shear_modulus, scene.particle.poisson_ratio)
+
+
 #: particle.material -> builder(scene, body, shear_modulus)
-SOLIDS = {"linear": _linear}
+SOLIDS = {"linear": _linear, "neo_hookean": _neo_hookean}
 MATERIALS = tuple(SOLIDS)
 
 
