@@ -322,26 +322,72 @@ def lagged_update_table(cas=(0.05, 0.15), dts=(0.08, 0.04, 0.02)):
         AdamsBashforth2.extrapolation = adaptive
 
 
+def finite_strain_step_table(levels, steps=20):
+    """One full-coupled step (ros2) of the neo-Hookean solid against the linear one on the
+    same run (prolate r = 0.8 at h = 3, Ca = 0.1, gamma_dot dt = 0.05), after the one-off
+    work (the difference of a 1-step and a (1 + steps)-step run), with the finite-element
+    body's size and its kept LU."""
+    from bemsweep.dynamics import ParticleModel, simulate
+    from bemsweep.scene import scene_from_dict
+
+    print("\n## Finite strain: a full-coupled step (ros2), neo-Hookean against linear "
+          "(prolate r = 0.8, Ca = 0.1, h = 3, gamma_dot dt = 0.05)")
+    print(f"{'level':>5} {'material':>12} {'nu':>5} {'step ms':>8} {'/ linear':>8} {'FEM unknowns':>12} "
+          f"{'LU MiB':>7} {'one-off s':>9}")
+    for level in levels:
+        linear_step = None
+        for material, nu in (("linear", 0.3), ("neo_hookean", 0.3), ("neo_hookean", 0.5)):
+            def scene(n, material=material, nu=nu):
+                return scene_from_dict({"particle": {"shape": "prolate", "aspect_ratio": 0.8, "poisson_ratio": nu,
+                                                     "material": material},
+                                        "flow": {"capillary_number": 0.1}, "wall": {"height": 3.0},
+                                        "effects": {"deformation_velocity": True}, "mesh": {"level": level},
+                                        "time": {"t_end": 0.05 * n, "dt": 0.05}})
+
+            def timed(n):
+                t = time.perf_counter()
+                _, status, reason, _ = simulate(scene(n))
+                assert status == "completed", reason
+                return time.perf_counter() - t
+
+            timed(1)  # compile, caches
+            one = timed(1)
+            step = (timed(1 + steps) - one) / steps
+            linear_step = linear_step or step
+            size = lu = ""
+            if material != "linear":
+                solid = ParticleModel(scene(1)).solid
+                solid.traction_jacobian(np.zeros_like(solid.body.nodes))  # factorises the tangent, as a run does
+                stats = solid.fem.stats()
+                size, lu = stats["unknowns"], f"{12 * (stats['lu_nnz'] or 0) / 2**20:.0f}"  # value + index
+            print(f"{level:5d} {material:>12} {nu:5.2f} {1e3 * step:8.1f} {step / linear_step:8.2f} {size!s:>12} "
+                  f"{lu:>7} {one - step:9.2f}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="levels 2-3 only, one repeat")
     ap.add_argument("--plot", default="bench-step-cost.png", help="where to draw the step cost against N")
     ap.add_argument("--sweep", nargs="*", default=["configs/quick.toml"], metavar="CONFIG",
                     help="sweeps whose 2-job parallel efficiency to measure (configs/paper.toml: ~8 min)")
-    ap.add_argument("--only", choices=("step", "lagged"),
-                    help="run only the coupled-step table (levels 1-3) or the split's lagged-update table")
+    ap.add_argument("--only", choices=("step", "lagged", "finite-strain"),
+                    help="run only the coupled-step table (levels 1-3), the split's lagged-update table or the "
+                         "neo-Hookean step against the linear one (levels 1-2)")
     args = ap.parse_args()
     repeat = 1 if args.quick else 3
     if args.only == "step":
         return step_cost_table((1, 2, 3), args.plot)
     if args.only == "lagged":
         return lagged_update_table()
+    if args.only == "finite-strain":
+        return finite_strain_step_table((1, 2))
     print(f"numba threads: {numba.get_num_threads()}, cores: {os.cpu_count()}")
     mobility_table((2, 3) if args.quick else (2, 3, 4), repeat)
     cases = [(2, 1), (2, 2), (3, 1)] if args.quick else [(2, 1), (2, 2), (3, 1), (3, 2), (4, 1)]
     compliance_table(cases, repeat)
     step_cost_table((1, 2, 3) if args.quick else (1, 2, 3, 4), args.plot)
     lagged_update_table()
+    finite_strain_step_table((1, 2))
     stokeslet_table(8000, repeat)
     sweep_efficiency_table(args.sweep, 1 if args.quick else 2)
 

@@ -16,13 +16,17 @@ from functools import cached_property
 
 import numpy as np
 
+from bemsweep.errors import MeshError
 from bemsweep.geometry.volume import volume_mesh
 from bemsweep.operators import Discretisation
 from bemsweep.rigid_motion import rigid_modes
 from bemsweep.solids.neo_hookean import NeoHookeanBody
 
-#: equilibria kept per body (a step's stages revisit their states)
-KEPT_EQUILIBRIA = 4
+#: equilibria kept per body (a step's stages revisit their states; two keys each)
+KEPT_EQUILIBRIA = 8
+#: an incompressible body's relative volume error, and the corner corrections allowed to reach it
+VOLUME_TOLERANCE = 1e-10
+VOLUME_ITERATIONS = 8
 
 
 class NeoHookeanSolid:
@@ -38,8 +42,11 @@ class NeoHookeanSolid:
         self.poisson_ratio = float(poisson_ratio)
         self.incompressible = self.poisson_ratio == 0.5
         self.volume_mesh = volume_mesh(body)
-        self.fem = NeoHookeanBody(self.volume_mesh, self.shear_modulus, self.poisson_ratio)
+        # incompressible: the volume-free body, whose corners are then held to the volume
+        self.fem = NeoHookeanBody(self.volume_mesh, self.shear_modulus, self.poisson_ratio,
+                                  relax_volume=self.incompressible)
         self._equilibria = {}  # corner positions' bytes -> equilibrium, newest last
+        self._slope_factor = 1.0  # the volume's response to a normal shift of the corners, over its estimate
 
     @property
     def coordinate_size(self):
@@ -55,10 +62,51 @@ class NeoHookeanSolid:
         if eq is None:
             warm = next(reversed(self._equilibria.values()), None)
             eq = self.fem.corner_driven(corners, warm=warm)
+            if self.incompressible:
+                eq = self._hold_volume(eq)
         self._equilibria[key] = eq
+        # the settled state's own corners find it too
+        self._equilibria[eq.surface_positions[: self.body.n_vertices].tobytes()] = eq
         while len(self._equilibria) > KEPT_EQUILIBRIA:
             self._equilibria.pop(next(iter(self._equilibria)))
         return eq
+
+    def _hold_volume(self, eq):
+        """An incompressible body's corners moved along the surface normal until its volume
+        is the reference one.  The fluid's zero flux holds the volume of the corners'
+        linear motion; the settled edge nodes change it at the discretisation's order, and
+        no corner motion may change it at all.  Secant steps in the amplitude of a normal
+        shift w (the volume gradient of the corners with the edge nodes at their edges'
+        midpoints)."""
+        nv = self.body.n_vertices
+        g = self.fem.pressure_load(eq.surface_positions)
+        edge, ends = self._edge_ends
+        w = g[:nv].copy()
+        np.add.at(w, ends.ravel(), np.repeat(0.5 * g[edge], 2, axis=0))  # an edge node's gradient, half to each end
+        corners = eq.surface_positions[:nv]
+        # d mu / d amplitude: the last secant's ratio to |w|^2 / V0 (it changes slowly along a run)
+        estimate = float((w * w).sum()) / self.volume_mesh.volume
+        amplitude = 0.0
+        for _ in range(VOLUME_ITERATIONS):
+            mu = eq.volume_mismatch
+            if abs(mu) <= VOLUME_TOLERANCE:
+                return eq
+            step = -mu / (self._slope_factor * estimate)
+            amplitude += step
+            moved = self.fem.corner_driven(corners + amplitude * w, warm=eq)
+            self._slope_factor = (moved.volume_mismatch - mu) / (step * estimate)
+            eq = moved
+        raise MeshError(f"the incompressible body's volume could not be held: (V - V0)/V0 = {eq.volume_mismatch:.2g} "
+                        f"after {VOLUME_ITERATIONS} corrections of its corners")
+
+    @cached_property
+    def _edge_ends(self):
+        """Every edge node (Ne,) and its two corners (Ne, 2)."""
+        el = self.body.elements
+        nodes = np.concatenate([el[:, 3], el[:, 4], el[:, 5]])
+        ends = np.concatenate([el[:, [0, 1]], el[:, [1, 2]], el[:, [2, 0]]])
+        nodes, first = np.unique(nodes, return_index=True)
+        return nodes, ends[first]
 
     def settle(self, displacement):
         """The displacement at every surface node: the corners', the edge nodes' from the

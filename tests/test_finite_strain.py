@@ -1,0 +1,92 @@
+"""The neo-Hookean particle in the full coupling, against the linear solid at small strain
+and the exact homogeneous theory of an incompressible neo-Hookean sphere in shear
+(bemsweep.ellipsoid_theory: Roscoe 1967, Gao et al. 2011).  Level 1, unbounded flow; the
+measured figures are written beside each band."""
+
+import numpy as np
+import pytest
+from scipy.linalg import sqrtm
+
+from bemsweep import ellipsoid_theory as theory
+from bemsweep.dynamics import simulate
+from bemsweep.errors import MeshError
+from bemsweep.scene import scene_from_dict
+
+
+def sphere_run(material, poisson_ratio, ca, t_end, dt=0.05, level=1):
+    scene = scene_from_dict({"particle": {"material": material, "poisson_ratio": poisson_ratio},
+                             "flow": {"capillary_number": ca}, "effects": {"deformation_velocity": True},
+                             "mesh": {"level": level}, "time": {"t_end": t_end, "dt": dt}})
+    rec, status, reason, _ = simulate(scene)
+    assert status == "completed", reason
+    volume = np.array(rec.volume, float)
+    S = np.array(rec.stresslet[-1], float) / volume[-1]
+    return dict(D=float(rec.taylor_deformation[-1]), theta=float(rec.inclination[-1]),
+                volume_change=float(np.abs(volume / volume[0] - 1.0).max()),
+                eta=S[0, 2], N1=S[0, 0] - S[2, 2], N2=S[2, 2] - S[1, 1],
+                stretch=float(np.max(rec.max_stretch)))  # NaN for the linear solid
+
+
+def test_at_small_strain_the_neo_hookean_sphere_is_the_linear_one():
+    """Ca = 0.02, nu = 0.3: the FEM interior and the Kelvin BEM compliance give the same
+    tank-treading state to their discretisation errors (both level 1)."""
+    linear, nh = (sphere_run(m, 0.3, 0.02, 3.0) for m in ("linear", "neo_hookean"))
+    # measured: D 0.024864 / 0.024890 (1.0e-3 apart), theta 43.2706 / 43.2703 deg,
+    # [eta] 2.47964 / 2.47985, N1 0.49364 / 0.49378
+    assert 5e-4 < nh["D"] / linear["D"] - 1 < 2e-3, (nh, linear)
+    assert abs(nh["theta"] - linear["theta"]) < 1e-3
+    assert abs(nh["eta"] - linear["eta"]) < 1e-3 and abs(nh["N1"] / linear["N1"] - 1) < 1e-3
+    assert 1.005 < nh["stretch"] < 1.05  # measured 1.026: the finite-strain figure is recorded
+
+
+@pytest.mark.parametrize("ca, d_error, theta_error", [
+    (0.2, (-0.0085, -0.006), (-0.50, -0.35)),  # measured -0.72%, -0.42 deg
+    (0.5, (-0.0070, -0.0040), (-0.40, -0.22)),  # measured -0.55%, -0.31 deg (t = 4.5)
+])
+def test_an_incompressible_sphere_tank_treads_as_the_exact_theory_and_keeps_its_volume(ca, d_error, theta_error):
+    """nu = 1/2 (J = 1, Taylor-Hood): the steady D and tilt of the exact theory to the level-1
+    mesh's error (its tilt error is the level-1 fluid's: the linear solid's is the same at
+    small Ca), and the volume held to the solver's tolerance."""
+    D, theta = theory.steady_sphere(ca)
+    run = sphere_run("neo_hookean", 0.5, ca, max(4.0, 9.0 * ca))
+    assert d_error[0] < run["D"] / D - 1 < d_error[1], (run, D)
+    assert theta_error[0] < run["theta"] - np.degrees(theta) < theta_error[1], (run, np.degrees(theta))
+    assert run["volume_change"] < 1e-9  # measured 0 to 7 digits (the corners are held to 1e-10)
+
+
+def test_the_incompressible_spheres_stresslet_follows_the_exact_theory():
+    """Issue 14's neo-Hookean stresslet: [eta], N1 and N2 of the tank-treading sphere at
+    Ca = 0.05 against the homogeneous theory's V (G B' - 2 mu D) (N2/Ca -> -25/7 there).
+    A step well below the relaxation time 1.5 Ca: ros2's tilt converges only at first
+    order at stiff steps (docs/theory.md section 8)."""
+    ca = 0.05
+    B = theory.steady_sphere_stretch(ca)
+    S = theory.ellipsoid_stresslet(np.real(sqrtm(B)), (1.0, 1.0, 1.0), ca) / (4.0 * np.pi / 3.0)
+    exact = dict(eta=S[0, 2], N1=S[0, 0] - S[2, 2], N2=S[2, 2] - S[1, 1])  # 2.4870, 0.6238, -0.1781
+    run = sphere_run("neo_hookean", 0.5, ca, 3.0, dt=0.0125)
+    # measured: [eta] -0.44%, N1 +3.5%, N2 +6.4% (level 1)
+    assert -0.007 < run["eta"] / exact["eta"] - 1 < -0.002, (run, exact)
+    assert 0.02 < run["N1"] / exact["N1"] - 1 < 0.05
+    assert 0.04 < run["N2"] / exact["N2"] - 1 < 0.09
+
+
+def test_a_solid_that_cannot_follow_stops_the_run_with_its_reason(monkeypatch):
+    """An inverted tetrahedron (the FEM raises) ends the run as failed, naming it."""
+    from bemsweep.solids.neo_hookean import NeoHookeanBody
+
+    calls = {"n": 0}
+    solve = NeoHookeanBody.corner_driven
+
+    def inverting(self, corners, warm=None, **kw):
+        calls["n"] += 1
+        if calls["n"] > 3:
+            raise MeshError("neo-Hookean solid: least J = -0.1 in element 7")
+        return solve(self, corners, warm=warm, **kw)
+
+    monkeypatch.setattr(NeoHookeanBody, "corner_driven", inverting)
+    scene = scene_from_dict({"particle": {"material": "neo_hookean", "poisson_ratio": 0.3},
+                             "flow": {"capillary_number": 0.1}, "effects": {"deformation_velocity": True},
+                             "mesh": {"level": 0}, "time": {"t_end": 1.0, "dt": 0.05}})
+    rec, status, reason, _ = simulate(scene)
+    assert status == "failed" and "the solid: neo-Hookean solid: least J = -0.1 in element 7" in reason, reason
+    assert "largest principal stretch" in reason and len(rec.time) >= 1
