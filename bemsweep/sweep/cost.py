@@ -48,15 +48,25 @@ def relative_cost(scene):
     return steps * n ** 1.4 * (2.0 if scene.has_wall else 1.0)
 
 
+#: the interior's LU nonzeros over unknowns^1.5 (measured at level 2: 5e6 for 4157 unknowns)
+LU_FILL = 19.0
+
+
 def memory_per_point(scene):
     body = reference_body(scene)
     _, order = element_type(scene.mesh.elements)
     nf = ndof(body, order)
     fluid = 3 * (3 * nf + 7) ** 2 * 8  # operator, bordered copy, LU
     elastic = 0
-    if scene.is_elastic:
+    if scene.is_elastic and scene.particle.material == "linear":
         ne = body.n_vertices if scene.mesh.elastic_order == 1 else len(body.nodes)
         elastic = 3 * (3 * ne + 6) ** 2 * 8  # while building: H, G and the bordered LU
+    elif scene.is_elastic:  # the finite-element interior's sparse LU, and its dense tangent on the corners
+        from bemsweep.geometry.volume import volume_mesh
+
+        vm = volume_mesh(body)
+        unknowns = 3 * len(vm.nodes) + len(vm.vertex_indices)
+        elastic = 12 * LU_FILL * unknowns**1.5 + 3 * (3 * body.n_vertices) ** 2 * 8
     return fluid + elastic
 
 
