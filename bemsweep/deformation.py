@@ -5,8 +5,9 @@ Model (quasi-static elasticity, viscous fluid).  The elastic state u (body-frame
 displacement of the reference nodes) sets the traction on the surface, the one that
 holds the body in that state (the solid model's, ``bemsweep.solids``: linear or
 neo-Hookean).  The fluid then gives the surface velocity v for that traction from the
-direct boundary integral equation of the exterior flow (Green's representation, x0 on S, n out of the body, f = sigma . n the
-traction of the fluid on the body, p = 0 at infinity):
+direct boundary integral equation of the exterior flow (Green's representation, x0 on
+S, n out of the body, f = sigma . n the traction of the fluid on the body, p = 0 at
+infinity):
 
     1/2 v(x0) - K v(x0) = u_inf(x0) - (1/(8 pi mu)) int_S G^W(x0, y) f(y) dS(y),
     K v(x0) = (1/(8 pi)) PV int_S v_i(y) T^W_ijk(y, x0) n_k(y) dS(y),

@@ -90,3 +90,28 @@ def test_a_solid_that_cannot_follow_stops_the_run_with_its_reason(monkeypatch):
     rec, status, reason, _ = simulate(scene)
     assert status == "failed" and "the solid: neo-Hookean solid: least J = -0.1 in element 7" in reason, reason
     assert "largest principal stretch" in reason and len(rec.time) >= 1
+
+
+@pytest.mark.parametrize("wall", [False, True])
+def test_an_incompressible_bodys_fluid_has_no_flux_and_ignores_a_uniform_pressure(wall):
+    """With the zero-flux row the direct equation gives int v . n dS = 0 for any traction,
+    and a uniform normal traction (the fluid's own pressure level) moves nothing but its
+    discretisation error; with the reciprocal row that traction breathes the body (a
+    source flow)."""
+    from bemsweep.deformation import SurfaceVelocitySolver
+    from bemsweep.geometry import ellipsoid_mesh
+
+    mesh = ellipsoid_mesh((1.3, 1.0, 0.8), 1, True).transformed(translation=(0.0, 0.0, 2.5 if wall else 0.0))
+    solvers = {k: SurfaceVelocitySolver(mesh, wall=wall, incompressible=k) for k in (False, True)}
+    disc = solvers[True].disc
+    rng = np.random.default_rng(3)
+    t = rng.normal(size=(disc.ndof, 3))
+    flux = {k: np.sum(s.surface_velocity(t) * disc.normal_weights) for k, s in solvers.items()}
+    # measured 1.2e-16 / 0.235 (wall: 1.0e-15 / 0.284)
+    assert abs(flux[True]) < 1e-13 and 0.15 < abs(flux[False]) < 0.4, flux
+    pressure = -disc.normal_weights / disc.weights[:, None]  # the uniform normal traction at the corners
+    v = {k: s.surface_velocity(pressure, ambient=np.zeros((disc.ndof, 3))) for k, s in solvers.items()}
+    # what moves is the level-1 corner normals' departure from a uniform pressure (O(h^2)):
+    # measured 2.6e-2 (wall 2.4e-2) of the breathing flow
+    ratio = np.abs(v[True]).max() / np.abs(v[False]).max()
+    assert 0.015 < ratio < 0.035, ratio
