@@ -39,18 +39,20 @@ def test_at_small_strain_the_neo_hookean_sphere_is_the_linear_one():
     assert 1.005 < nh["stretch"] < 1.05  # measured 1.026: the finite-strain figure is recorded
 
 
-@pytest.mark.parametrize("ca, d_error, theta_error", [
-    (0.2, (-0.0085, -0.006), (-0.50, -0.35)),  # measured -0.72%, -0.42 deg
-    (0.5, (-0.0070, -0.0040), (-0.40, -0.22)),  # measured -0.55%, -0.31 deg (t = 4.5)
+@pytest.mark.parametrize("ca, t_end, d_error, theta_error", [
+    (0.2, 4.0, (-0.0085, -0.006), (-0.50, -0.35)),  # measured -0.72%, -0.42 deg (steady)
+    (0.5, 4.5, (-0.0135, -0.010), (-0.32, -0.20)),  # measured -1.18%, -0.26 deg (still relaxing)
 ])
-def test_an_incompressible_sphere_tank_treads_as_the_exact_theory_and_keeps_its_volume(ca, d_error, theta_error):
-    """nu = 1/2 (J = 1, Taylor-Hood): the steady D and tilt of the exact theory to the level-1
-    mesh's error (its tilt error is the level-1 fluid's: the linear solid's is the same at
-    small Ca), and the volume held to the solver's tolerance."""
-    D, theta = theory.steady_sphere(ca)
-    run = sphere_run("neo_hookean", 0.5, ca, max(4.0, 9.0 * ca))
+def test_an_incompressible_sphere_deforms_as_the_exact_theory_and_keeps_its_volume(ca, t_end, d_error, theta_error):
+    """nu = 1/2 (J = 1, Taylor-Hood): D and the tilt at t_end against the exact theory's
+    trajectory from rest, to the level-1 mesh's error (its tilt error is the level-1
+    fluid's: the linear solid's is the same at small Ca), and the volume held to the
+    solver's tolerance."""
+    exact = theory.ellipsoid_trajectory((1.0, 1.0, 1.0), ca, t_end, n_out=2)
+    D, theta = exact.deformation[-1], np.degrees(exact.inclination[-1])
+    run = sphere_run("neo_hookean", 0.5, ca, t_end)
     assert d_error[0] < run["D"] / D - 1 < d_error[1], (run, D)
-    assert theta_error[0] < run["theta"] - np.degrees(theta) < theta_error[1], (run, np.degrees(theta))
+    assert theta_error[0] < run["theta"] - theta < theta_error[1], (run, theta)
     assert run["volume_change"] < 1e-9  # measured 0 to 7 digits (the corners are held to 1e-10)
 
 
@@ -64,6 +66,9 @@ def test_the_incompressible_spheres_stresslet_follows_the_exact_theory():
     S = theory.ellipsoid_stresslet(np.real(sqrtm(B)), (1.0, 1.0, 1.0), ca) / (4.0 * np.pi / 3.0)
     exact = dict(eta=S[0, 2], N1=S[0, 0] - S[2, 2], N2=S[2, 2] - S[1, 1])  # 2.4870, 0.6238, -0.1781
     run = sphere_run("neo_hookean", 0.5, ca, 3.0, dt=0.0125)
+    D, theta = theory.steady_sphere(ca)  # (0.06236, 42.855 deg: steady by t = 3)
+    assert -0.006 < run["D"] / D - 1 < -0.002 and -0.16 < run["theta"] - np.degrees(theta) < -0.07, run
+    # measured -0.40%, -0.115 deg
     # measured: [eta] -0.44%, N1 +3.5%, N2 +6.4% (level 1)
     assert -0.007 < run["eta"] / exact["eta"] - 1 < -0.002, (run, exact)
     assert 0.02 < run["N1"] / exact["N1"] - 1 < 0.05
