@@ -293,6 +293,14 @@ def steady_sphere_stretch(capillary_number, t_settle=None):
     return _sphere_rate(fit.x, ca)[1]
 
 
+def steady_sphere_rheology(capillary_number):
+    """([eta], N1, N2) of the steady tank-treading sphere: its stresslet over mu gamma_dot V
+    (any F with F F^T = B gives the same: the shape and the stress are B's)."""
+    B = steady_sphere_stretch(capillary_number)
+    S = ellipsoid_stresslet(np.linalg.cholesky(B), np.ones(3), capillary_number) / (4.0 * np.pi / 3.0)
+    return S[0, 2], S[0, 0] - S[2, 2], S[2, 2] - S[1, 1]
+
+
 def steady_sphere(capillary_number, t_settle=None):
     """(D, theta): Taylor deformation and inclination (radians) of the steady tank-treading
     shape of an initially spherical particle (Roscoe 1967)."""

@@ -68,6 +68,17 @@ def plot_rheology(ds, out):
     return _save(fig, out)
 
 
+def _neo_hookean_sphere_theory(axes, ca_max, points=10):
+    """The exact steady sphere of an incompressible neo-Hookean solid (unbounded;
+    bemsweep.ellipsoid_theory) on each panel."""
+    from bemsweep.ellipsoid_theory import steady_sphere_rheology
+
+    ca = np.linspace(ca_max / points, ca_max, points)
+    values = np.array([steady_sphere_rheology(c) for c in ca]).T
+    for ax, at_rest, y in zip(axes, (2.5, 0.0, 0.0), values):
+        ax.plot(np.r_[0.0, ca], np.r_[at_rest, y], "k--", lw=1, label="neo-Hookean sphere, exact (unbounded)")
+
+
 def _rheology_figure(ds):
     """[eta], N1 and N2 against Ca (or the first axis), one line per combination of the
     other axes, the spread over the periods as error bars, markers by regime; beside them
@@ -92,7 +103,11 @@ def _rheology_figure(ds):
     if x == "capillary_number":
         ca = np.linspace(0.0, xs.max(), 50)
         axes[0].plot(ca, np.full_like(ca, 2.5), "k:", lw=1, label="sphere, Ca → 0: 5/2 (Einstein)")
-        if _config(ds).get("effects", {}).get("deformation_velocity") is True:
+        config = _config(ds)
+        particle = config.get("particle", {})
+        if particle.get("material") == "neo_hookean" and particle.get("poisson_ratio") == 0.5:
+            _neo_hookean_sphere_theory(axes, xs.max())
+        elif config.get("effects", {}).get("deformation_velocity") is True:
             axes[1].plot(ca, 12.5 * ca, "k:", lw=1, label="elastic sphere, small Ca: 25 Ca / 2")
     for ax, (name, title) in zip(axes, RHEOLOGY):
         ax.set_xlabel(_label(ds, x))

@@ -241,3 +241,16 @@ def test_jefferys_angle_is_minus_k_pi_at_every_half_turn(aspect_ratio):
     T = jeffery_period(aspect_ratio)
     k = np.arange(1, 6)
     np.testing.assert_allclose(jeffery_angle(aspect_ratio, k * T), -k * np.pi, rtol=0, atol=1e-12)  # measured <= 9e-16
+
+
+def test_the_steady_spheres_rheology_has_its_small_ca_limits():
+    """[eta] -> 5/2 - 5.23 Ca^2, N1 -> 25 Ca / 2, N2 -> -25 Ca / 7, the normal stresses' relative
+    errors O(Ca^2) (measured at Ca = 0.01 and 0.02: [eta] - 5/2 = -5.229 and -5.227 Ca^2;
+    N1 -7.5e-5, -3.0e-4; N2 -1.08e-4, -4.32e-4: ratios 4.0)."""
+    out = {ca: et.steady_sphere_rheology(ca) for ca in (0.01, 0.02)}
+    for ca, (eta, n1, n2) in out.items():
+        assert -5.26 < (eta - 2.5) / ca**2 < -5.20, eta
+    e1 = {ca: n1 / (12.5 * ca) - 1 for ca, (_, n1, _) in out.items()}
+    e2 = {ca: n2 / (-25 * ca / 7) - 1 for ca, (_, _, n2) in out.items()}
+    assert 3.8 < e1[0.02] / e1[0.01] < 4.2 and 3.8 < e2[0.02] / e2[0.01] < 4.2, (e1, e2)
+    assert -1e-4 < e1[0.01] < -5e-5 and -1.3e-4 < e2[0.01] < -0.9e-4, (e1, e2)

@@ -274,3 +274,23 @@ def test_rheology_plot_draws_each_line_with_its_spread_and_the_small_ca_theory(t
         main(["plot", str(traj), "--rheology", str(tmp_path / "x.png")])
     err = capsys.readouterr().err
     assert exc.value.code == 2 and "--rheology" in err and err.count("\n") == 1 and not (tmp_path / "x.png").exists()
+
+
+def test_rheology_plot_draws_the_exact_neo_hookean_sphere_for_an_incompressible_config():
+    """With particle.material = "neo_hookean" at nu = 1/2 the exact steady sphere stands
+    beside every panel, from Einstein's 5/2 and zero normal stresses at rest."""
+    from bemsweep.ellipsoid_theory import steady_sphere_rheology
+
+    ds = phase_dataset(heights=None)
+    for name in ("intrinsic_viscosity", "normal_stress_1", "normal_stress_2"):
+        ds[name] = (ds.regime.dims, np.ones(ds.regime.shape))
+    ds.attrs["config"] = ('[particle]\nmaterial = "neo_hookean"\npoisson_ratio = 0.5\n'
+                          "[effects]\ndeformation_velocity = true\n")
+    fig, axes = _rheology_figure(ds)
+    ca_max = float(ds.capillary_number.max())
+    exact = steady_sphere_rheology(ca_max)
+    for ax, at_rest, end in zip(axes, (2.5, 0.0, 0.0), exact):
+        line = {ln.get_label(): ln for ln in ax.get_lines()}["neo-Hookean sphere, exact (unbounded)"]
+        assert line.get_xdata()[0] == 0.0 and line.get_ydata()[0] == at_rest
+        assert line.get_xdata()[-1] == pytest.approx(ca_max) and line.get_ydata()[-1] == pytest.approx(end, rel=1e-12)
+    plt.close(fig)
