@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from bemsweep.elastic import elastic_compliance
-from bemsweep.errors import MeshError
+from bemsweep.errors import InputError, MeshError
 from bemsweep.geometry import ellipsoid_mesh, spheroid_semi_axes
 from bemsweep.geometry.volume import volume_mesh
 from bemsweep.solids.hyperelastic import (
@@ -500,3 +500,36 @@ def test_quadrature_degree_changes_less_than_the_discretisation_error():
     d3, d4 = (np.abs(T[d] - T[6]).max() / scale for d in (3, 4))
     show("quadrature", d3, d4)
     assert 2e-6 < d3 < 8e-6 and d4 < 1e-8  # measured 4.3e-6 (degree 3), 1.9e-9 (degree 4)
+
+
+def test_volume_direction_holds_the_volume_in_one_call():
+    """The volume-free body (nu = 1/2, relax_volume) with a volume_direction w: one call
+    puts the corners at x_c + a w with mu = 0, the same state as secant corrections of
+    a along w (the adapter's former loop), warm or cold; a callable w is taken at the
+    volume-free prediction."""
+    s = surface(1)
+    b = body(1, 0.5, relax_volume=True)
+    xc = s.vertices @ np.diag([1.02, 0.99, 1.0]).T  # not volume-preserving: (V - V0)/V0 ~ 1e-2
+    eq = b.corner_driven(xc)
+    w = b.pressure_load(eq.surface_positions)[: b.n_corners]  # an outward normal field at the corners
+    # secant steps in a (the reference)
+    a, moved, slope = 0.0, eq, None
+    for _ in range(30):
+        if abs(moved.volume_mismatch) < 1e-14:
+            break
+        step = -moved.volume_mismatch / (slope or (w * w).sum() / b.reference_volume)
+        nxt = b.corner_driven(xc + (a + step) * w, warm=moved)
+        slope = (nxt.volume_mismatch - moved.volume_mismatch) / step
+        a, moved = a + step, nxt
+    for warm in (eq, None):
+        one = b.corner_driven(xc, warm=warm, volume_direction=w)
+        show("volume direction", one.volume_shift, a, one.volume_mismatch, one.iterations, one.factorisations)
+        assert abs(one.volume_mismatch) < 1e-14  # measured 4e-29, 1e-28 (the row is linear in the step)
+        assert abs(one.volume_shift / a - 1) < 1e-8  # the same amplitude: measured 6e-14, 9e-13
+        assert np.abs(one.surface_positions[: b.n_corners] - (xc + one.volume_shift * w)).max() < 1e-15
+        dT = np.abs(one.nominal_traction - moved.nominal_traction).max() / np.abs(moved.nominal_traction).max()
+        assert dT < 1e-7, dT  # within the solves' tolerance
+    f = b.corner_driven(xc, warm=eq, volume_direction=lambda xs: b.pressure_load(xs)[: b.n_corners])
+    assert abs(f.volume_mismatch) < 1e-14 and 0.9 < f.volume_shift / a < 1.1  # another w, nearly the same a
+    with pytest.raises(InputError):
+        body(1, 0.3).corner_driven(xc, volume_direction=w)

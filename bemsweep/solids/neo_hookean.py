@@ -78,9 +78,21 @@ current area vectors, degree <= 4) use Radon's degree-5 rule; those with the are
 Solver.  Newton on the assembled residual with a backtracking line search on the
 residual norm (force and gauge rows as they are, pressure rows times G); modified Newton:
 the sparse LU (scipy.sparse.linalg.splu) of the last tangent is kept, across calls, while
-each step contracts the residual by 1/4 at least, or (up to 0.7) while the chord steps
-still needed cost fewer solves than a refactorisation (``refactor_cost``, 50 solves: one
-factorisation takes ~100 solves' time at level 2), and refactored otherwise.  The kept
+each step contracts the residual by 1/4 at least, or (up to 0.7, not on the reference
+state's LU, which a cold solve would otherwise hand on to the warm ones) while the chord
+steps still needed cost fewer solves than a refactorisation (``refactor_cost``, 50
+solves: one factorisation takes ~60 solves' time at level 2), and refactored otherwise;
+a kept LU is also replaced at the start of a warm call once the solves its warm calls
+took beyond a fresh tangent's (FRESH_SOLVES) sum to ``refactor_cost`` (amortised over
+the calls: a tangent that has gone stale costs every later call).  Three things make
+the chord steps on a kept LU cheap: the gauge row, bilinear in T and x and the largest
+part of a stale tangent's residual, is replaced by the current one (Sherman-Morrison,
+one solve per factorisation); the chord steps are Anderson-mixed (type II over the
+last ANDERSON_DEPTH iterates, least squares in the residual norm: right-preconditioned
+GMRES for a linear residual), a mixed step that contracts less than the plain one's
+bound giving way to it; and the predictor learns from the converged solves on its LU
+(good-Broyden updates of the map from the prescribed change to the state's, low rank,
+SECANT_MEMORY of them), so that along a trajectory it lands 5-10x closer.  The kept
 factorisation is used in the frame of the current corners (a rigid rotation fitted to
 them: the equations are objective), so that a tumbling body keeps it.  A call starts
 from the previous solution (``warm``) or from the reference state, with a predictor (the
@@ -88,9 +100,12 @@ tangent's response to the change of the prescribed positions); a failed solve is
 in halved increments of the prescribed motion.  Converged: residual norm <= rtol (1e-10)
 times the norm of the surface load, or <= atol (1e-13 G |S0|: round-off at small strain).
 The sparsity pattern is fixed per mesh and problem: the unknowns are ordered once by a
-geometric nested dissection of the nodes (fill of the LU 25% below SuperLU's own
-orderings) and the index arrays that sum element entries into the CSC data are built
-once; an assembly is then one bincount.  An element with det F <= 0 at a quadrature
+geometric nested dissection of the nodes and the index arrays that sum element entries
+into the CSC data are built once; an assembly is then one bincount.  SuperLU orders the
+columns itself (MMD on A^T + A) with a diagonal pivot threshold of 0.001: level 2, LU
+fill 2.2-3.6e6 against 4.6-6.0e6 for the nested dissection as given with threshold
+0.01 (solves 2.5-3.8 ms against 6.5-7.3 ms, factorisations 0.2-0.4 s against 0.5 s;
+residuals of the solves 4e-13 or less, where threshold 0 gives 5e-11 at nu = 1/2).  An element with det F <= 0 at a quadrature
 point is never accepted; where no admissible state is found a MeshError names the
 element, its least J and where it is.
 
@@ -123,13 +138,26 @@ KEEP_SLOW = 0.7
 #: line-search halvings, and halvings of the prescribed increment, before giving up
 MAX_BACKTRACKS = 6
 MAX_BISECTIONS = 6
+#: the solves of a warm call on a fresh tangent (the predictor and two chord steps): a
+#: kept factorisation is replaced when the solves beyond these that its warm calls have
+#: taken sum to ``refactor_cost`` (a factorisation's time in solves)
+FRESH_SOLVES = 3
+#: good-Broyden updates of the predictor kept per factorisation, and the residual after
+#: the prediction, over the tolerance, below which a solve teaches it nothing (the miss
+#: is then of the size of the converged states' own errors)
+SECANT_MEMORY = 8
+SECANT_FLOOR = 1e4
+#: iterates kept for the Anderson mixing of the chord steps
+ANDERSON_DEPTH = 5
 #: surface rule for integrands with the area element (the fluid projects with degree 8)
 SURFACE_DEGREE = 8
 #: surface rule exact for the polynomial integrands (area vectors times shape functions)
 POLY_DEGREE = 5
-#: SuperLU's threshold for keeping the nested-dissection pivot (0.01: 10% less fill than
-#: 1.0, solves accurate to 3e-14 at level 2)
-PIVOT_THRESHOLD = 0.01
+#: SuperLU's column ordering and its threshold for keeping the diagonal pivot (level 2:
+#: fill 2.2e6 at nu = 0.3 and 2.8e6 at nu = 1/2 against 2.8e6 and 6.6e6 at 0.01, solves
+#: accurate to 4e-13; 0 gives 5e-11 at nu = 1/2)
+PIVOT_THRESHOLD = 0.001
+ORDERING = "MMD_AT_PLUS_A"
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
@@ -191,8 +219,9 @@ def _cross_matrices(v):
 def nested_dissection(adjacency, coords, leaf=4):
     """An elimination order of graph nodes (coords (n, 3)): recursive coordinate
     bisection at the median of the axis with the smallest vertex separator (the nodes of
-    one side adjacent to the other), separators last.  Level 2: LU fill 4.5e6 against
-    6.1e6 for SuperLU's MMD_AT_PLUS_A and 6.7e6 for COLAMD."""
+    one side adjacent to the other), separators last.  Level 2, pivot threshold 0.01:
+    LU fill 4.6e6 against 6.6e6 for SuperLU's MMD_AT_PLUS_A at nu = 1/2 (2.8e6 at
+    nu = 0.3); at threshold 0.001, which the solver uses, MMD's 2.2-2.8e6 is the least."""
     G = adjacency.tocsr()
     order = []
     stack = [np.arange(G.shape[0])]
@@ -362,12 +391,15 @@ class CornerEquilibrium(Equilibrium):
     """``surface_positions`` (Nn, 3); ``nominal_traction`` T (Nv, 3) at the corners,
     linear on the reference surface; ``uniform_pressure`` lam, the load
     lam int psi n dS on the current surface (0 at nu = 1/2); ``volume_mismatch`` 0,
-    except for the volume-free body (nu = 1/2, ``relax_volume``): its (V - V0)/V0."""
+    except for the volume-free body (nu = 1/2, ``relax_volume``): its (V - V0)/V0.
+    ``volume_shift``: the amplitude a of a solve with a ``volume_direction`` w (the corners
+    sit at x_c + a w), else 0."""
 
     surface_positions: np.ndarray
     nominal_traction: np.ndarray
     uniform_pressure: float
     volume_mismatch: float
+    volume_shift: float = 0.0
 
 
 class _Factor:
@@ -375,7 +407,7 @@ class _Factor:
     prescribed-column block B of the same assembly and the state they belong to."""
 
     def __init__(self, A, B, z, fixed, perm):
-        self.lu = splu(A, permc_spec="NATURAL", diag_pivot_thresh=PIVOT_THRESHOLD,
+        self.lu = splu(A, permc_spec=ORDERING, diag_pivot_thresh=PIVOT_THRESHOLD,
                        options=dict(SymmetricMode=True))
         self.B = B
         self.z = z.copy()
@@ -620,13 +652,25 @@ class NeoHookeanBody:
             raise InputError(f"surface positions: shape {xs.shape}, need ({self.n_surface}, 3)")
         return self._system("dirichlet").solve(xs.reshape(-1), warm, mean_pressure=float(mean_pressure))
 
-    def corner_driven(self, corner_positions, warm=None):
+    def corner_driven(self, corner_positions, warm=None, volume_direction=None):
         """:class:`CornerEquilibrium` with the surface corners at ``corner_positions``
-        (Nv, 3); see the module docstring.  ``warm``: a previous CornerEquilibrium."""
+        (Nv, 3); see the module docstring.  ``warm``: a previous CornerEquilibrium.
+
+        ``volume_direction`` w (Nv, 3), the volume-free body only (nu = 1/2,
+        ``relax_volume``): the corners sit instead at x_c + a w, with the amplitude a
+        (``volume_shift`` of the result) such that the volume is the reference one
+        (mu = 0 to round-off: the row is linear in the bordered unknowns): one more
+        unknown and row, bordered on the same factorisation (one solve per
+        factorisation and call, none where the dense corner tangent is kept), in place
+        of a secant search over calls.  A callable w(surface positions (Nn, 3)) ->
+        (Nv, 3) is evaluated once, at the volume-free state for x_c as the solve first
+        has it: the kept tangent's prediction from ``warm``, or the converged
+        volume-free solution of a cold solve (so w is what a secant search from the
+        volume-free solution would use, to the prediction's error)."""
         xc = np.asarray(corner_positions, float)
         if xc.shape != (self.n_corners, 3):
             raise InputError(f"corner positions: shape {xc.shape}, need ({self.n_corners}, 3)")
-        return self._system("corner").solve(xc.reshape(-1), warm)
+        return self._system("corner").solve(xc.reshape(-1), warm, volume_direction=volume_direction)
 
     def corner_tangent(self, eq, fresh=True):
         """Linearisation of :meth:`corner_driven` at ``eq``: (dT/dx_c (3Nv, 3Nv),
@@ -676,6 +720,7 @@ class _Problem:
                                                 self.n)
         self.slots_B, self.B_struct = self._csc(rows, fcols, self.n, self.n_fixed)
         self.factor = None  # the latest factorisation (of any state)
+        self.excess = 0.0  # the solves its warm calls took beyond a fresh tangent's FRESH_SOLVES, summed
         self.reference_factor = None
 
     def _ordering(self):
@@ -724,6 +769,10 @@ class _Problem:
     def factorise(self, z, fixed):
         return _Factor(*self._tangents(z, fixed), z, fixed, self.perm)
 
+    def linearise_at(self, z, fixed):
+        """The state the next chord solves linearise about (a subclass may update rows
+        of the kept factorisation to it)."""
+
     def assemble(self, z, fixed):
         """The tangent A and B at a state, A in the logical order (tests, diagnostics)."""
         A, B = self._tangents(z, fixed)
@@ -753,8 +802,9 @@ class _Problem:
             return factor.solve(rhs)
         return self._rotate(factor.solve(self._rotate(rhs, R.T)), R)
 
-    def _predict(self, factor, R, dfix):
-        """-A^-1 B dfix, the tangent's response to a change of the prescribed positions."""
+    def _predict(self, factor, R, dfix, z=None, fixed=None):
+        """-A^-1 B dfix, the tangent's response to a change of the prescribed positions
+        (z, fixed: the state it starts from and the target, for a subclass)."""
         d = dfix if R is None else (dfix.reshape(-1, 3) @ R).reshape(-1)  # Q_f^T dfix
         dz = factor.Z @ d if factor.Z is not None else -factor.solve(factor.B @ d)
         return self._rotate(dz, R)
@@ -772,8 +822,10 @@ class _Problem:
             factor = self.reference_factor
         else:
             z0, fixed0 = self.state_of(warm)
-            if self.factor is None:
+            if self.factor is None or (b.modified and self.excess >= b.refactor_cost):
+                # the solves the kept factorisation has cost beyond a fresh one's pay for a new one
                 self.factor = self.factorise(z0, fixed0)
+                self.excess = 0.0
                 stats["factorisations"] += 1
             factor = self.factor
         history = []
@@ -783,6 +835,10 @@ class _Problem:
             if warm is None or self.fallback is None:
                 raise
             z, cur, factor, info = self._run(self.fallback, z0, fixed0, fixed, factor, stats, history)
+        if factor is not self.factor:
+            self.excess = 0.0
+        if warm is not None:
+            self.excess += max(0, stats["iterations"] - FRESH_SOLVES)
         self.factor = factor
         x = self.positions(z, cur)
         J, e, _ = info["least_J"]
@@ -847,26 +903,43 @@ class _Problem:
             z = self.moved(z, R0, c0, c1)
             dfix = fixed - ((old_fixed.reshape(-1, 3) - c0) @ R0.T + c1).reshape(-1)
         R = self.rotation(factor, fixed)
+        predicted = None
         if np.any(dfix):
-            z = z + self._predict(factor, R, dfix)
+            d = dfix if R is None else (dfix.reshape(-1, 3) @ R).reshape(-1)  # Q^T dfix
+            dz = self._predict(factor, R, dfix, z, fixed) + self._rotate(self._secant(factor, d), R)
+            predicted = (z, d, self._rotate(dz, None if R is None else R.T), factor)
+            z = z + dz
             stats["iterations"] += 1
         r, info = self.residual(z, fixed)
         if info["inverted"]:
             raise _Failure("the predicted state inverts an element", info)
         norm = self.norm(r)
         history.append(norm / info["scale"] if info["scale"] > 0 else 0.0)
+        if predicted is not None and not norm > SECANT_FLOOR * info["tol"]:
+            predicted = None  # a miss within the tolerance's reach: nothing to learn from it
         fresh = False
         first = stats["iterations"]
+        kept = []  # (z, W r, f = -A_f^-1 r) of the iterates on this factorisation: the Anderson mixing's memory
         while norm > info["tol"]:
             if stats["iterations"] - first >= b.max_iterations:
                 raise _Failure(f"Newton did not converge in {b.max_iterations} iterations", info)
             if fresh or b.modified:
-                dz = -self._solve(factor, R, r)
+                self.linearise_at(z, fixed)
+                f = -self._solve(factor, R, r)
                 stats["iterations"] += 1
+                wr = self.weights * r
+                dz = self._mixed(kept, z, wr, f) if kept and b.modified and not fresh else f
                 zt = z + dz
                 rt, it_info = self.residual(zt, fixed)
                 nt = np.inf if it_info["inverted"] else self.norm(rt)
-                if nt <= KEEP_FACTOR * norm or (fresh and nt <= (1.0 - 1e-4) * norm) or self._keep(nt, norm, info):
+                if dz is not f and not nt <= KEEP_FACTOR * norm:  # the mixed step did not pay: the chord step
+                    kept = []
+                    dz = f
+                    zt = z + dz
+                    rt, it_info = self.residual(zt, fixed)
+                    nt = np.inf if it_info["inverted"] else self.norm(rt)
+                if nt <= KEEP_FACTOR * norm or (fresh and nt <= (1.0 - 1e-4) * norm) or (factor is not self.reference_factor and self._keep(nt, norm, info)):
+                    kept = (kept + [(z, wr, f)])[-ANDERSON_DEPTH:] if not fresh else []
                     z, r, norm, info, fresh = zt, rt, nt, it_info, False
                     history.append(norm / info["scale"])
                     continue
@@ -875,12 +948,64 @@ class _Problem:
                     history.append(norm / info["scale"])
                     fresh = False
                     continue
+            kept = []
             # the kept factorisation contracts too little: refactor here
             factor = self.factorise(z, fixed)
             R = None
             stats["factorisations"] += 1
             fresh = True
+        if predicted is not None and predicted[3] is factor:
+            z0, d, dz, _ = predicted
+            self._learn(factor, d, self._rotate(z - z0, None if R is None else R.T) - dz)
         return z, factor, info
+
+    @property
+    def weights(self):
+        """The residual norm's row weights: 1, G at the pressure rows."""
+        if getattr(self, "_weights", None) is None or len(self._weights) != self.n_state:
+            w = np.ones(self.n_state)
+            w[self.p0:self.p0 + self.body.n_pressure] = self.body.shear_modulus
+            self._weights = w
+        return self._weights
+
+    @staticmethod
+    def _mixed(kept, z, wr, f):
+        """The Anderson (type II) step from z: z_k + f_k - (dZ + dF) g with g minimising
+        |W (r_k - dR g)| over the differences of the kept iterates and this one (for a
+        linear residual, right-preconditioned GMRES on the kept factorisation)."""
+        zs = [k[0] for k in kept] + [z]
+        rs = [k[1] for k in kept] + [wr]
+        fs = [k[2] for k in kept] + [f]
+        dR = np.column_stack([rs[j + 1] - rs[j] for j in range(len(kept))])
+        g = np.linalg.lstsq(dR, wr, rcond=None)[0]
+        dZ = np.column_stack([zs[j + 1] - zs[j] + fs[j + 1] - fs[j] for j in range(len(kept))])
+        return f - dZ @ g
+
+    def _secant(self, factor, d):
+        """The predictor's learnt correction at a prescribed change d (factor frame): the
+        low-rank sum u_j (v_j . d) of good-Broyden updates of the map dfix -> dz, learnt
+        from the converged solves on this factorisation (a trajectory's increments are
+        alike, so its states' predictions improve past the kept tangent's)."""
+        pairs = self._pairs(factor)
+        out = np.zeros(self.n_state)
+        for u, v in pairs:
+            out += u * (v @ d)
+        return out
+
+    def _pairs(self, factor):
+        if getattr(self, "_secants", None) is None or self._secants[0] is not factor \
+                or self._secants[1] != self.n_state:
+            self._secants = (factor, self.n_state, [])
+        return self._secants[2]
+
+    def _learn(self, factor, d, miss):
+        """One good-Broyden update: the prediction missed the converged change by ``miss``
+        (factor frame) at the prescribed change d."""
+        pairs = self._pairs(factor)
+        if SECANT_MEMORY == 0:
+            return
+        pairs.append((miss / (d @ d), d.copy()))
+        del pairs[:-SECANT_MEMORY]
 
     def _keep(self, nt, norm, info):
         """Keep a factorisation that contracts by less than KEEP_FACTOR while the chord
@@ -1025,22 +1150,56 @@ class _Corner(_Problem):
         self.objective = b.gauge == "current"
         self.n = self.p0 + b.n_pressure + 1
         self.n_state = self.n + (1 if self.exact_volume else 0)
+        self.shift = None  # the volume direction of a shifted solve (3 Nv,), or None
+        self._shift_u = None
+        self._pending = None
         self.anchor = np.concatenate([np.repeat(np.arange(b.n_nodes), 3), b.pressure_nodes, [-1]]).astype(np.int64)
         self.stage = "main"
         if self.exact_volume:
             self.fallback = ("relaxed", "exact")
         super().__init__(body)
 
+    @property
+    def bordered(self):
+        """Whether the state has one more unknown and row (the exact body's T normal mean
+        w, or a shifted solve's amplitude a; the row mu = 0)."""
+        return self.exact_volume or self.shift is not None
+
     def stages(self, warm):
-        if not self.exact_volume:
+        if not self.bordered:
             return ("main",)
         return ("relaxed", "exact") if warm is None else ("exact",)
 
-    def prepare(self):
-        pass
+    def prepare(self, volume_direction=None):
+        b = self.body
+        self.shift = None
+        self._shift_u = None
+        self._pending = None
+        if volume_direction is not None:
+            if not (self.with_mu and b.relax_volume):
+                raise InputError("volume_direction: only for the volume-free body (nu = 1/2, relax_volume=True)")
+            if callable(volume_direction):  # evaluated once, at the volume-free prediction for these corners
+                self._pending = volume_direction
+                self.shift = np.zeros(3 * b.n_corners)
+            else:
+                self._take_direction(volume_direction)
+        self.n_state = self.n + (1 if self.bordered else 0)
+
+    def _take_direction(self, w):
+        w = np.asarray(w, float)
+        if w.shape != (self.body.n_corners, 3):
+            raise InputError(f"volume direction: shape {w.shape}, need ({self.body.n_corners}, 3)")
+        self.shift = w.reshape(-1).copy()
+        self._shift_u = None
+        self._pending = None
+
+    def _direction_at(self, z, fixed):
+        """A callable volume direction, evaluated at the surface of state (z, fixed)."""
+        if self._pending is not None and self.stage == "exact":
+            self._take_direction(self._pending(self.positions(z, fixed)[:self.body.n_surface]))
 
     def note(self, z):
-        if self.stage != "exact":
+        if self.stage != "exact" or not self.exact_volume:
             return ""
         return (f"; the volume-free (relaxed) solution for these corners has (V - V0)/V0 = {z[self.n - 1]:.3g}: "
                 "corners an incompressible body may not follow")
@@ -1101,6 +1260,51 @@ class _Corner(_Problem):
             vals += [b._n0.ravel()]
         return np.concatenate(vals)
 
+    # ------------------------------------------------------------ the gauge row, kept current
+    def factorise(self, z, fixed):
+        factor = super().factorise(z, fixed)
+        if self.body.gauge == "current":
+            factor.gauge_row = self._gauge_row(z, fixed)
+            factor.gauge_inverse = None  # A_f^-1 e_gauge, once asked for
+        return factor
+
+    def linearise_at(self, z, fixed):
+        self._row_state = (z, fixed) if self.body.gauge == "current" else None
+        self._row = None
+
+    def _gauge_row(self, z, fixed):
+        """The gauge row's derivative (n,) at a state: h_l at T_l, sum_l T_l . dh_l/dx at
+        the free surface positions (the entries of extra_values, summed)."""
+        b = self.body
+        x, T, _, _ = self._unpack(z, fixed)
+        xs_el = x[b._el]
+        t0, t1, a = b._area_vectors(xs_el)
+        Tw = np.einsum("ql,eli->eqi", b._wphi, T[b._el[:, :3]])  # sum_l w_q phi_l T_l (Ne, Q, 3)
+        # T . d(t0 x t1) = (t1 x T) . dt0 + (T x t0) . dt1, dt0 = dxi_b dx_b, dt1 = deta_b dx_b
+        vals = (np.einsum("qb,eqk->ebk", b._dxi, np.cross(t1, Tw))
+                + np.einsum("qb,eqk->ebk", b._deta, np.cross(Tw, t0)))
+        cols = self.col_of[b._el].reshape(-1)
+        ok = cols >= 0
+        row = np.bincount(cols[ok], vals.reshape(-1)[ok], minlength=self.n)
+        row[:3 * b.n_corners] += b._corner_vectors(xs_el, a).ravel()
+        return row
+
+    def _current_gauge(self, factor, R, y):
+        """A^-1 rhs from y = (Q A_f Q^T)^-1 rhs for A the kept tangent with its gauge row
+        replaced by the current one (Sherman-Morrison: the row is bilinear in T and x, and
+        the stale row dominates the chord steps' residual otherwise)."""
+        if getattr(self, "_row_state", None) is None or getattr(factor, "gauge_row", None) is None:
+            return y
+        if self._row is None:
+            self._row = self._gauge_row(*self._row_state) - self._rotate(factor.gauge_row, R)
+        if factor.gauge_inverse is None:
+            e = np.zeros(self.n)
+            e[self.n - 1] = 1.0
+            factor.gauge_inverse = factor.solve(e)
+        v = self._rotate(factor.gauge_inverse, R)
+        d = self._row
+        return y - np.multiply.outer(v, (d @ y) / (1.0 + d @ v))
+
     def _gauge_vectors(self, x, a=None):
         b = self.body
         if b.gauge != "current":
@@ -1141,6 +1345,8 @@ class _Corner(_Problem):
     def positions(self, z, fixed):
         x = z[:self.p0].reshape(-1, 3).copy()
         x[:self.body.n_corners] = fixed.reshape(-1, 3)
+        if self.shift is not None:
+            x[:self.body.n_corners] += z[self.n] * self.shift.reshape(-1, 3)
         return x
 
     def _unpack(self, z, fixed):
@@ -1150,6 +1356,7 @@ class _Corner(_Problem):
 
     def residual(self, z, fixed):
         b = self.body
+        self._direction_at(z, fixed)  # a callable direction not yet taken (no prediction came first)
         x, T, p, lam = self._unpack(z, fixed)
         f, rp, J = b._internal(x, p)
         scale = float(np.linalg.norm(f[:b.n_surface]))
@@ -1165,6 +1372,7 @@ class _Corner(_Problem):
         r[self.n - 1] = np.sum(T * self._gauge_vectors(x, a))
         if self.exact_volume:
             r[self.n - 1] -= z[self.n]
+        if self.bordered:
             # mu = 0, as a volume residual (weighted like the pressure rows by G in the norm)
             r[self.n] = b.shear_modulus * b.reference_volume * z[self.n - 1] if self.stage == "exact" else 0.0
         info = dict(inverted=not np.all(J > 0), least_J=b.least_J(J), scale=scale)
@@ -1172,7 +1380,13 @@ class _Corner(_Problem):
 
     # ------------------------------------------------------------ the bordered exact problem
     def _border(self, factor, R):
-        """u = A^-1 c (c = d r / d w = -e_gauge) on ``factor``, in the current frame."""
+        """u = A^-1 c on ``factor``, in the current frame: c = d r / d w = -e_gauge (the
+        exact body), or c = d r / d a = B w (a shifted solve: the prescribed columns'
+        response to the corners' shift, -Z w where the dense corner tangent is kept)."""
+        if self.shift is not None:
+            if self._shift_u is None or self._shift_u[0] is not factor or self._shift_u[1] is not R:
+                self._shift_u = (factor, R, -super()._predict(factor, R, self.shift))
+            return self._shift_u[2]
         if getattr(factor, "u", None) is None:
             c = np.zeros(self.n)
             c[self.n - 1] = -1.0
@@ -1189,30 +1403,36 @@ class _Corner(_Problem):
         return np.concatenate([y, np.atleast_1d(w)[None] if y.ndim == 2 else np.atleast_1d(w)])
 
     def _solve(self, factor, R, rhs):
-        if not self.exact_volume:
-            return super()._solve(factor, R, rhs)
-        y0 = super()._solve(factor, R, rhs[:self.n])
+        if not self.bordered:
+            return self._current_gauge(factor, R, super()._solve(factor, R, rhs))
+        y0 = self._current_gauge(factor, R, super()._solve(factor, R, rhs[:self.n]))
         if self.stage == "relaxed":
             return np.concatenate([y0, [0.0]])
         return self._bordered(factor, R, y0, rhs[self.n])
 
-    def _predict(self, factor, R, dfix):
+    def _predict(self, factor, R, dfix, z=None, fixed=None):
         dz = super()._predict(factor, R, dfix)  # -A^-1 B dfix
-        if not self.exact_volume:
+        if not self.bordered:
             return dz
         if self.stage == "relaxed":
             return np.concatenate([dz, [0.0]])
-        return self._bordered(factor, R, dz, 0.0)
+        if z is not None:  # a callable direction: at the volume-free prediction
+            self._direction_at(z + np.concatenate([dz, [0.0]]), fixed)
+        # the exact body keeps its mu (0); a shifted solve takes it to 0 to first order
+        rho = 0.0 if self.exact_volume or z is None else -self.body.shear_modulus * self.body.reference_volume * z[self.n - 1]
+        return self._bordered(factor, R, dz, rho)
 
     def result(self, z, fixed, info, common):
         b = self.body
         x, T, p, lam = self._unpack(z, fixed)
         return CornerEquilibrium(pressure=p.copy(), surface_positions=x[:b.n_surface].copy(),
                                  nominal_traction=T.copy(), uniform_pressure=float(lam),
-                                 volume_mismatch=0.0 if self.with_lam else float(z[self.n - 1]), **common)
+                                 volume_mismatch=0.0 if self.with_lam else float(z[self.n - 1]),
+                                 volume_shift=float(z[self.n]) if self.shift is not None else 0.0, **common)
 
     def tangent(self, eq, fresh=True):
         b = self.body
+        self.prepare()
         z, fixed = self.state_of(eq)
         R = None
         if fresh or self.factor is None:

@@ -10,13 +10,15 @@ on the current surface (a linear density at the corners), is what the body exert
 the fluid; the fluid's corner velocities, less the rigid motion, are the coordinate's
 rate.  The gauge: the corner displacement has no rigid part on the reference surface
 (int u dS0 = 0 and int X x u dS0 = 0), so the rotation R follows the material on average.
+An incompressible body (nu = 1/2) is solved volume-free, with its corners shifted along
+the surface normal by the amount that holds the volume (one bordered unknown of the
+same solve): the corners the fluid moves need not keep the volume of the settled body.
 """
 
 from functools import cached_property
 
 import numpy as np
 
-from bemsweep.errors import MeshError
 from bemsweep.geometry.volume import volume_mesh
 from bemsweep.operators import Discretisation
 from bemsweep.rigid_motion import rigid_modes
@@ -24,9 +26,6 @@ from bemsweep.solids.neo_hookean import NeoHookeanBody
 
 #: equilibria kept per body (a step's stages revisit their states; two keys each)
 KEPT_EQUILIBRIA = 8
-#: an incompressible body's relative volume error, and the corner corrections allowed to reach it
-VOLUME_TOLERANCE = 1e-10
-VOLUME_ITERATIONS = 8
 
 
 class NeoHookeanSolid:
@@ -46,7 +45,6 @@ class NeoHookeanSolid:
         self.fem = NeoHookeanBody(self.volume_mesh, self.shear_modulus, self.poisson_ratio,
                                   relax_volume=self.incompressible)
         self._equilibria = {}  # corner positions' bytes -> equilibrium, newest last
-        self._slope_factor = 1.0  # the volume's response to a normal shift of the corners, over its estimate
 
     @property
     def coordinate_size(self):
@@ -54,50 +52,39 @@ class NeoHookeanSolid:
 
     # ------------------------------------------------------------ the body's equilibrium
     def equilibrium(self, displacement):
-        """The equilibrium whose corners sit at X + u (cached: the stages and the records of
-        a step ask for the same states), warm-started from the newest one."""
-        corners = self.body.vertices + np.asarray(displacement, float)[: self.body.n_vertices]
-        key = corners.tobytes()
+        """The equilibrium whose corners sit at X + u (cached by u's corners: the stages and
+        the records of a step ask for the same states, and a settled state for its own),
+        warm-started from the newest one."""
+        u = np.asarray(displacement, float)[: self.body.n_vertices]
+        key = u.tobytes()
         eq = self._equilibria.pop(key, None)
         if eq is None:
             warm = next(reversed(self._equilibria.values()), None)
-            eq = self.fem.corner_driven(corners, warm=warm)
-            if self.incompressible:
-                eq = self._hold_volume(eq)
+            corners = self.body.vertices + u
+            if self.incompressible:  # the corners shifted along w until the volume is V0
+                eq = self.fem.corner_driven(corners, warm=warm, volume_direction=self._volume_direction)
+            else:
+                eq = self.fem.corner_driven(corners, warm=warm)
         self._equilibria[key] = eq
-        # the settled state's own corners find it too
-        self._equilibria[eq.surface_positions[: self.body.n_vertices].tobytes()] = eq
+        self._equilibria[self._settled(eq)[: self.body.n_vertices].tobytes()] = eq
         while len(self._equilibria) > KEPT_EQUILIBRIA:
             self._equilibria.pop(next(iter(self._equilibria)))
         return eq
 
-    def _hold_volume(self, eq):
-        """An incompressible body's corners moved along the surface normal until its volume
-        is the reference one.  The fluid's zero flux holds the volume of the corners'
-        linear motion; the settled edge nodes change it at the discretisation's order, and
-        no corner motion may change it at all.  Secant steps in the amplitude of a normal
-        shift w (the volume gradient of the corners with the edge nodes at their edges'
-        midpoints)."""
+    def _settled(self, eq):
+        return eq.surface_positions - self.body.nodes
+
+    def _volume_direction(self, surface_positions):
+        """How an incompressible body's corners move to hold its volume: along w, the volume
+        gradient of the corners with the edge nodes at their edges' midpoints.  The fluid's
+        zero flux holds the volume of the corners' linear motion; the settled edge nodes
+        change it at the discretisation's order, and no corner motion may change it at all."""
         nv = self.body.n_vertices
-        g = self.fem.pressure_load(eq.surface_positions)
+        g = self.fem.pressure_load(surface_positions)
         edge, ends = self._edge_ends
         w = g[:nv].copy()
         np.add.at(w, ends.ravel(), np.repeat(0.5 * g[edge], 2, axis=0))  # an edge node's gradient, half to each end
-        corners = eq.surface_positions[:nv]
-        # d mu / d amplitude: the last secant's ratio to |w|^2 / V0 (it changes slowly along a run)
-        estimate = float((w * w).sum()) / self.volume_mesh.volume
-        amplitude = 0.0
-        for _ in range(VOLUME_ITERATIONS):
-            mu = eq.volume_mismatch
-            if abs(mu) <= VOLUME_TOLERANCE:
-                return eq
-            step = -mu / (self._slope_factor * estimate)
-            amplitude += step
-            moved = self.fem.corner_driven(corners + amplitude * w, warm=eq)
-            self._slope_factor = (moved.volume_mismatch - mu) / (step * estimate)
-            eq = moved
-        raise MeshError(f"the incompressible body's volume could not be held: (V - V0)/V0 = {eq.volume_mismatch:.2g} "
-                        f"after {VOLUME_ITERATIONS} corrections of its corners")
+        return w
 
     @cached_property
     def _edge_ends(self):
@@ -109,9 +96,9 @@ class NeoHookeanSolid:
         return nodes, ends[first]
 
     def settle(self, displacement):
-        """The displacement at every surface node: the corners', the edge nodes' from the
-        equilibrium."""
-        return self.equilibrium(displacement).surface_positions - self.body.nodes
+        """The displacement at every surface node: the corners' (an incompressible body's
+        shifted to hold its volume), the edge nodes' from the equilibrium."""
+        return self._settled(self.equilibrium(displacement))
 
     def largest_stretch(self, displacement):
         """The largest principal stretch over the body's quadrature points."""
