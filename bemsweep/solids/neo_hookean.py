@@ -269,6 +269,17 @@ def fitted_rotation(reference, current):
 _coefficients = nb.njit(inline="always", **_JIT)(tangent_coefficients)
 
 
+@nb.njit(inline="always", **_JIT)
+def _gradient(x, tets, dN, e, q, F):
+    """F = dx/dX of element e at its quadrature point q, into F (3, 3)."""
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for a in range(10):
+                s += x[tets[e, a], i] * dN[e, q, a, j]
+            F[i, j] = s
+
+
 @nb.njit(parallel=True, **_JIT)
 def _forces_kernel(x, p, tets, ptets, dN, w0, L, G, kinv, fe, rpe, Jq):
     """Element forces int P : grad0 N_a (Nt, 10, 3), pressure residuals
@@ -285,12 +296,7 @@ def _forces_kernel(x, p, tets, ptets, dN, w0, L, G, kinv, fe, rpe, Jq):
         for m in range(4):
             rpe[e, m] = 0.0
         for q in range(nq):
-            for i in range(3):
-                for j in range(3):
-                    s = 0.0
-                    for a in range(10):
-                        s += x[tets[e, a], i] * dN[e, q, a, j]
-                    F[i, j] = s
+            _gradient(x, tets, dN, e, q, F)
             # cofactor columns: f1 x f2, f2 x f0, f0 x f1
             for j in range(3):
                 j1, j2 = (j + 1) % 3, (j + 2) % 3
@@ -330,12 +336,7 @@ def _stretch_kernel(x, tets, dN, out):
         F = np.empty((3, 3))
         C = np.empty((3, 3))
         for q in range(nq):
-            for i in range(3):
-                for j in range(3):
-                    s = 0.0
-                    for a in range(10):
-                        s += x[tets[e, a], i] * dN[e, q, a, j]
-                    F[i, j] = s
+            _gradient(x, tets, dN, e, q, F)
             for i in range(3):
                 for j in range(3):
                     C[i, j] = F[0, i] * F[0, j] + F[1, i] * F[1, j] + F[2, i] * F[2, j]
