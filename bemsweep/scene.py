@@ -14,7 +14,7 @@ from pathlib import Path
 
 from bemsweep.errors import InputError
 from bemsweep.function_space import ELEMENT_TYPES
-from bemsweep.solids import MATERIALS
+from bemsweep.solids import MATERIALS, SPLIT_MATERIALS
 
 SHAPES = ("sphere", "prolate", "oblate", "ellipsoid")
 #: the thinnest body (minor over major axis) a scene may ask for
@@ -239,7 +239,7 @@ class Scene:
             raise InputError("time.scheme = 'ros2': linearly implicit in the elastic relaxation of the full "
                              "coupling (effects.deformation_velocity = true); the paper's split takes euler, ab2 "
                              "or rk2")
-        if self.particle.material != "linear" and self.is_elastic and not self.effects.deformation_velocity:
+        if self.particle.material not in SPLIT_MATERIALS and self.is_elastic and not self.effects.deformation_velocity:
             raise InputError(f"particle.material = {self.particle.material!r}: needs the full coupling "
                              "(effects.deformation_velocity = true); the paper's split is for the linear solid")
         return self

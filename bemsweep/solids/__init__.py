@@ -15,8 +15,8 @@ What a coupling asks of a solid (``bemsweep.deformation.DeformationModel``; the
   rate, in the solid's gauge (the rigid modes);
 - ``incompressible``: the fluid then holds the volume flux at zero;
 - ``largest_stretch(u)``: the finite-strain figure (NaN where the solid has none);
-- for the paper's split, where ``supports_split``: ``response(traction_body, order)``,
-  the displacement under a traction and the relative imbalance removed.
+- for the paper's split, the solids of ``SPLIT_MATERIALS`` only: ``response(traction_body,
+  order)``, the displacement under a traction and the relative imbalance removed.
 
 Each entry builds its solid from the scene, the reference mesh and the shear modulus;
 the modules load on first use, so the scene validates names without them.
@@ -40,6 +40,8 @@ def _neo_hookean(scene, body, shear_modulus):
 #: particle.material -> builder(scene, body, shear_modulus)
 SOLIDS = {"linear": _linear, "neo_hookean": _neo_hookean}
 MATERIALS = tuple(SOLIDS)
+#: the solids with a response to a given traction (the paper's split needs one)
+SPLIT_MATERIALS = ("linear",)
 
 
 def solid_model(scene, body, shear_modulus):

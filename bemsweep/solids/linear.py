@@ -23,7 +23,6 @@ class LinearSolid:
     shear modulus G in units of mu gamma_dot (= 1/Ca)."""
 
     name = "linear"
-    supports_split = True
     incompressible = False  # (nu < 1/2: the Kelvin kernels)
 
     def __init__(self, compliance, shear_modulus):

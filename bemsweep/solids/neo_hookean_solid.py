@@ -33,7 +33,6 @@ class NeoHookeanSolid:
     ``body``; G in units of mu gamma_dot (= 1/Ca)."""
 
     name = "neo_hookean"
-    supports_split = False
 
     def __init__(self, body, shear_modulus, poisson_ratio):
         self.body = body
@@ -44,7 +43,7 @@ class NeoHookeanSolid:
         # incompressible: the volume-free body, whose corners are then held to the volume
         self.fem = NeoHookeanBody(self.volume_mesh, self.shear_modulus, self.poisson_ratio,
                                   relax_volume=self.incompressible)
-        self._equilibria = {}  # corner positions' bytes -> equilibrium, newest last
+        self._equilibria = {}  # a state's corner displacements (bytes) -> equilibrium, newest last
 
     @property
     def coordinate_size(self):
