@@ -120,3 +120,24 @@ def test_an_incompressible_bodys_fluid_has_no_flux_and_ignores_a_uniform_pressur
     # measured 2.6e-2 (wall 2.4e-2) of the breathing flow
     ratio = np.abs(v[True]).max() / np.abs(v[False]).max()
     assert 0.015 < ratio < 0.035, ratio
+
+
+@pytest.mark.parametrize("aspect_ratio, regime", [(0.58, "tumbling"), (0.63, "trembling")])
+def test_spheroids_either_side_of_the_exact_boundary_take_its_regimes_and_periods(aspect_ratio, regime):
+    """Incompressible prolates at Ca = 0.2, unbounded, either side of the theory's
+    tumbling/trembling boundary r_c = 0.601 (configs/finite-strain-theory.toml bisects
+    the model's to 0.603): the regime, and the period short by the level-1 fluid's error in
+    the rotation rate (Omega 2.1% high at level 1; measured on the grid: -1.7% at Ca = 0.2)."""
+    from bemsweep.classify import classify_regime
+    from bemsweep.trajectory import make_trajectory
+
+    scene = scene_from_dict({"particle": {"shape": "prolate", "aspect_ratio": aspect_ratio, "material": "neo_hookean",
+                                          "poisson_ratio": 0.5},
+                             "flow": {"capillary_number": 0.2}, "effects": {"deformation_velocity": True},
+                             "mesh": {"level": 1}, "time": {"t_end": 24.0, "dt": 0.05, "stop_when_decided": True}})
+    rec, status, reason, _ = simulate(scene)
+    assert status == "completed", reason
+    found = classify_regime(make_trajectory(rec, scene, status, reason))
+    exact = theory.spheroid_orbit(aspect_ratio, 0.2)
+    assert found.regime == exact.regime == regime
+    assert -0.020 < found.period / exact.period - 1 < -0.015  # measured -1.74% (0.58), -1.72% (0.63)
