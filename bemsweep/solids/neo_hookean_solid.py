@@ -26,6 +26,9 @@ from bemsweep.solids.neo_hookean import NeoHookeanBody
 
 #: equilibria kept per body (a step's stages revisit their states; two keys each)
 KEPT_EQUILIBRIA = 8
+#: the interior's Newton tolerance in the coupling: 1e-8 of the load moves a run's D by 1e-10
+#: against 1e-10 (level 2, prolate at h = 3; the step's own error is ~1e-4) and saves 16%
+COUPLING_RTOL = 1e-8
 
 
 class NeoHookeanSolid:
@@ -42,7 +45,7 @@ class NeoHookeanSolid:
         self.volume_mesh = volume_mesh(body)
         # incompressible: the volume-free body, whose corners are then held to the volume
         self.fem = NeoHookeanBody(self.volume_mesh, self.shear_modulus, self.poisson_ratio,
-                                  relax_volume=self.incompressible)
+                                  relax_volume=self.incompressible, rtol=COUPLING_RTOL)
         self._equilibria = {}  # a state's corner displacements (bytes) -> equilibrium, newest last
 
     @property
