@@ -343,7 +343,7 @@ class DeformationModel:
         return self.solid.split(displacement, self._body_velocity(R, v))[1]
 
     def spectrum(self, centroid, rotation, displacement, count=None, fluid=None):
-        """Eigenvalues (rates, units gamma_dot) of the relaxation t -> t_dot: all of them
+        """Eigenvalues (rates, units gamma_dot) of the relaxation q -> q_dot: all of them
         (dense), or the ``count`` largest in magnitude (Arnoldi, ARPACK), which are the
         ones that limit an explicit step when the spectrum lies near the negative axis."""
         J = self.jacobian(centroid, rotation, displacement, fluid)

@@ -96,7 +96,7 @@ OBSERVABLES = {o.name: o for o in (
                phase=(PhaseField("max_strain", "1", "largest element-edge strain of the run",
                                  lambda ds: ds["max_strain"].values, "max"),)),
     Observable("max_stretch", (), "1", "largest principal stretch in the solid (neo-Hookean; NaN for the linear "
-                                       "solid, whose measure is max_strain)",
+                                       "solid, whose measure is max_strain; 1 for a rigid body)",
                lambda s: s.model.solid.largest_stretch(s.state.displacement) if s.model.ca else 1.0,
                phase=(PhaseField("max_stretch", "1", "largest principal stretch in the solid over the run",
                                  lambda ds: ds["max_stretch"].values if "max_stretch" in ds

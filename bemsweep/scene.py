@@ -239,6 +239,9 @@ class Scene:
             raise InputError("time.scheme = 'ros2': linearly implicit in the elastic relaxation of the full "
                              "coupling (effects.deformation_velocity = true); the paper's split takes euler, ab2 "
                              "or rk2")
+        if self.particle.material == "neo_hookean" and self.is_elastic and self.mesh.elements != "curved_linear":
+            raise InputError(f"mesh.elements = {self.mesh.elements!r}: the neo-Hookean solid couples at the curved "
+                             "six-node surface with the fluid at its corners: must be curved_linear")
         if self.particle.material not in SPLIT_MATERIALS and self.is_elastic and not self.effects.deformation_velocity:
             raise InputError(f"particle.material = {self.particle.material!r}: needs the full coupling "
                              "(effects.deformation_velocity = true); the paper's split is for the linear solid")

@@ -145,7 +145,7 @@ def step_cost_table(levels, out_png):
     the fluid solve (GMRES on the lagged LU and the refactorisations it triggers, less the
     assembly it waits for), the elastic part (the split's displacement; the coupling's
     traction, rigid split, displacement and implicit solve), and the rest (bookkeeping)."""
-    from bemsweep.deformation import DeformationModel, SurfaceVelocitySolver
+    from bemsweep.deformation import SurfaceVelocitySolver
     from bemsweep.dynamics import ParticleModel
     from bemsweep.operators import Discretisation
     from bemsweep.scene import scene_from_dict

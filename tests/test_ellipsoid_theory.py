@@ -189,7 +189,7 @@ def test_incompressible():
     L = et.ellipsoid_rates(traj.F[-1], TRIAXIAL, 0.3)
     assert abs(np.trace(L)) < 1e-14  # measured 2.2e-16
     assert np.abs(np.linalg.det(traj.F) - 1.0).max() < 5e-9  # measured 2.4e-9 (~24 rtol: 1.3e-8 at 1e-9)
-    assert traj.deformation.max() > 0.7  # measured 0.747
+    assert 0.73 < traj.deformation.max() < 0.76  # measured 0.747
 
 
 # ----------------------------------------------------------------------- (5) objectivity
@@ -229,7 +229,7 @@ def test_prolate_tumbles_at_small_ca_and_trembles_at_large():
     high = et.spheroid_orbit(0.5, 0.5)
     assert high.regime == "trembling"
     lo, hi = high.theta_range
-    assert 0.0 < lo < hi < 0.5 * np.pi  # measured 9.2 and 45.2 degrees
+    assert 8.7 < np.degrees(lo) < 9.7 and 44.7 < np.degrees(hi) < 45.7, np.degrees([lo, hi])  # measured 9.2, 45.2
     assert 0.18 < high.deformation_range[0] < 0.21  # measured 0.194
     assert 9.5 < high.period < 10.5  # measured 9.983
 

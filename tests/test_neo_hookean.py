@@ -278,8 +278,7 @@ def l2_traction(vertices):
 def kelvin_response(level, nu):
     """u = C t / G (G = 1) of the Kelvin BEM model for l2_traction: the displacement at
     every node.  C = ElasticCompliance.corner_response is the map of the linear solid's
-    coupling (LinearSolid.coordinate_displacement, formerly
-    DeformationModel.traction_displacement), the balance projection included."""
+    coupling (LinearSolid.coordinate_displacement), the balance projection included."""
     s = surface(level)
     ec = elastic_compliance(s, nu)
     t = l2_traction(s.vertices)
@@ -395,8 +394,9 @@ def test_rigid_rotation_rotates_the_traction_and_the_reaction_is_balanced(nu):
     centre = x.mean(axis=0)
     torque = np.abs(np.cross(x - centre, load).sum(axis=0)).max() / lscale
     show("objectivity", nu, e_T, e_x, e_lam, force, torque)
-    # to the Newton tolerance (1e-10); measured 9.4e-15 / 2.4e-14 (T), 4.4e-16 (x), 4e-17 / 0 (lam)
-    assert e_T < 1e-10 and e_x < 1e-10 and e_lam < 1e-10
+    # measured 9.4e-15 / 2.4e-14 (T), 4.4e-16 (x), 4e-17 / 0 (lam): round-off, the solves
+    # converged well past their tolerance (1e-10)
+    assert e_T < 1e-12 and e_x < 1e-13 and e_lam < 1e-13
     assert force < 1e-12 and torque < 1e-12  # measured 2.9e-17 / 2.4e-17 and 9.0e-15 / 1.4e-13
 
 
@@ -505,7 +505,7 @@ def test_quadrature_degree_changes_less_than_the_discretisation_error():
 def test_volume_direction_holds_the_volume_in_one_call():
     """The volume-free body (nu = 1/2, relax_volume) with a volume_direction w: one call
     puts the corners at x_c + a w with mu = 0, the same state as secant corrections of
-    a along w (the adapter's former loop), warm or cold; a callable w is taken at the
+    a along w, warm or cold; a callable w is taken at the
     volume-free prediction."""
     s = surface(1)
     b = body(1, 0.5, relax_volume=True)

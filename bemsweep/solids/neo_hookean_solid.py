@@ -86,7 +86,11 @@ class NeoHookeanSolid:
         edge, ends = self._edge_ends
         w = g[:nv].copy()
         np.add.at(w, ends.ravel(), np.repeat(0.5 * g[edge], 2, axis=0))  # an edge node's gradient, half to each end
-        return w
+        # less its rigid part in the gauge, so that the shift leaves u without one
+        M = rigid_modes(surface_positions[:nv], np.zeros(3))
+        B = self._gauge
+        w = w.reshape(-1)
+        return (w - M @ np.linalg.solve(B @ M, B @ w)).reshape(nv, 3)
 
     @cached_property
     def _edge_ends(self):

@@ -1,9 +1,9 @@
 """The cost model behind ``bemsweep run --dry-run``: calibrate, then extrapolate.
 
-Points fall into cost classes (mesh, elements, wall or not, elastic or not, rigid and
-unbounded); one short run of each class on this machine gives its time per step, and a
-point costs its number of steps times that, plus the one-off build.  Memory per worker is
-the dense matrices a point holds at once.
+Points fall into cost classes (mesh, elements, the solid, wall or not, the coupling); one
+short run of each class on this machine gives its time per step, and a point costs its
+number of steps times that, plus the one-off build.  Memory per worker is the dense
+matrices (and a neo-Hookean interior's sparse LU) a point holds at once.
 """
 
 import math
@@ -29,11 +29,15 @@ class Estimate:
 
 def cost_class(scene):
     """(level, elements, solid, wall, full coupling): the solid is its material and, for
-    the linear one, its elastic order; "" when rigid."""
+    the linear one, its elastic order (an incompressible neo-Hookean body costs more); ""
+    when rigid."""
     solid = ""
     if scene.is_elastic:
         material = scene.particle.material
-        solid = f"{material} {scene.mesh.elastic_order}" if material == "linear" else material
+        if material == "linear":
+            solid = f"{material} {scene.mesh.elastic_order}"
+        else:
+            solid = f"{material}{', incompressible' if scene.particle.poisson_ratio == 0.5 else ''}"
     return (scene.mesh.level, scene.mesh.elements, solid, scene.has_wall, scene.full_coupling)
 
 
@@ -48,8 +52,9 @@ def relative_cost(scene):
     return steps * n ** 1.4 * (2.0 if scene.has_wall else 1.0)
 
 
-#: the interior's LU nonzeros over unknowns^1.5 (measured at level 2: 5e6 for 4157 unknowns)
-LU_FILL = 19.0
+#: the interior's LU nonzeros over unknowns^1.5 (measured at level 2: 2.3e6 (nu = 0.3) and
+#: 3.1e6 (nu = 1/2) for 4157 unknowns; the larger kept)
+LU_FILL = 11.6
 
 
 def memory_per_point(scene):
