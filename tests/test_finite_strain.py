@@ -141,3 +141,25 @@ def test_spheroids_either_side_of_the_exact_boundary_take_its_regimes_and_period
     exact = theory.spheroid_orbit(aspect_ratio, 0.2)
     assert found.regime == exact.regime == regime
     assert -0.020 < found.period / exact.period - 1 < -0.015  # measured -1.74% (0.58), -1.72% (0.63)
+
+
+def test_the_incompressible_volume_shift_keeps_the_solids_gauge():
+    """The corners' volume shift carries no rigid part, so the displacement keeps none on the
+    reference surface (B u = 0) along a run and R follows the material: a tumbling-to-
+    trembling prolate at Ca = 0.2, 4/gammadot, with |u| reaching 0.29."""
+    from bemsweep.dynamics import ParticleModel
+
+    scene = scene_from_dict({"particle": {"material": "neo_hookean", "poisson_ratio": 0.5, "shape": "prolate",
+                                          "aspect_ratio": 0.7},
+                             "flow": {"capillary_number": 0.2}, "effects": {"deformation_velocity": True},
+                             "mesh": {"level": 1}, "time": {"t_end": 4.0, "dt": 0.05}})
+    model = ParticleModel(scene)
+    state, previous = model.initial_state(), None
+    for _ in range(80):
+        rates = model.rates(state)
+        state, _ = model.scheme(model, state, rates, 0.05, previous)
+        previous = rates
+    u = state.displacement[: model.body.n_vertices].reshape(-1)
+    B = model.solid._gauge
+    assert 0.25 < np.abs(u).max() < 0.33  # measured 0.287
+    assert np.abs(B @ u).max() / (np.abs(u).max() * B[0].sum()) < 1e-13  # measured 3.2e-16
