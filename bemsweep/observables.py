@@ -65,11 +65,16 @@ class Observable:
 def _particle_stress(component):
     """A stresslet combination over the particle volume, per step (units mu gammadot)."""
     def series(ds):
-        if "stresslet" not in ds:  # a record from before the stresslet was recorded
-            return np.full(ds.sizes["time"], np.nan)
+        if "stresslet" not in ds:
+            return _recorded(ds, "stresslet")  # all NaN: a record from before the stresslet
         return component(ds["stresslet"].values) / ds["volume"].values
 
     return series
+
+
+def _recorded(ds, name):
+    """A trajectory's series of ``name``; NaN for a record from before it was recorded."""
+    return ds[name].values if name in ds else np.full(ds.sizes["time"], np.nan)
 
 
 _STRESSLET_NOTE = "particle stresslet over mu gammadot V_p (above a wall: the particle's, not a suspension's)"
@@ -99,8 +104,7 @@ OBSERVABLES = {o.name: o for o in (
                                        "solid, whose measure is max_strain; 1 for a rigid body)",
                lambda s: s.model.solid.largest_stretch(s.state.displacement) if s.model.ca else 1.0,
                phase=(PhaseField("max_stretch", "1", "largest principal stretch in the solid over the run",
-                                 lambda ds: ds["max_stretch"].values if "max_stretch" in ds
-                                 else np.full(ds.sizes["time"], np.nan), "max"),)),
+                                 lambda ds: _recorded(ds, "max_stretch"), "max"),)),
     Observable("shape_iterations", (), "1", "updates of the shape's fixed point in the step to this time "
                                             "(0: the lagged update)", lambda s: s.shape_iterations),
     Observable("stresslet", ("component", "component_2"), "mu gammadot a3",
