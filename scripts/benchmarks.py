@@ -322,46 +322,55 @@ def lagged_update_table(cas=(0.05, 0.15), dts=(0.08, 0.04, 0.02)):
         AdamsBashforth2.extrapolation = adaptive
 
 
-def finite_strain_step_table(levels, steps=20):
+def finite_strain_step_table(levels, steps=20, repeat=3):
     """One full-coupled step (ros2) of the neo-Hookean solid against the linear one on the
     same run (prolate r = 0.8 at h = 3, Ca = 0.1, gamma_dot dt = 0.05), after the one-off
-    work (the difference of a 1-step and a (1 + steps)-step run), with the finite-element
-    body's size and its kept LU."""
+    work (the difference of a 1-step and a (1 + steps)-step run, the least of ``repeat``
+    rounds that time the three cases in turn: the VM's timings wander by +-20%), with
+    the finite-element body's size and its kept LU."""
     from bemsweep.dynamics import ParticleModel, simulate
     from bemsweep.scene import scene_from_dict
 
     print("\n## Finite strain: a full-coupled step (ros2), neo-Hookean against linear "
-          "(prolate r = 0.8, Ca = 0.1, h = 3, gamma_dot dt = 0.05)")
+          f"(prolate r = 0.8, Ca = 0.1, h = 3, gamma_dot dt = 0.05; least of {repeat} rounds)")
     print(f"{'level':>5} {'material':>12} {'nu':>5} {'step ms':>8} {'/ linear':>8} {'FEM unknowns':>12} "
           f"{'LU MiB':>7} {'one-off s':>9}")
+    cases = (("linear", 0.3), ("neo_hookean", 0.3), ("neo_hookean", 0.5))
     for level in levels:
+        def scene(n, material, nu):
+            return scene_from_dict({"particle": {"shape": "prolate", "aspect_ratio": 0.8, "poisson_ratio": nu,
+                                                 "material": material},
+                                    "flow": {"capillary_number": 0.1}, "wall": {"height": 3.0},
+                                    "effects": {"deformation_velocity": True}, "mesh": {"level": level},
+                                    "time": {"t_end": 0.05 * n, "dt": 0.05}})
+
+        def timed(n, case):
+            t = time.perf_counter()
+            _, status, reason, _ = simulate(scene(n, *case))
+            assert status == "completed", reason
+            return time.perf_counter() - t
+
+        for case in cases:
+            timed(1, case)  # compile, caches
+        one = {case: [] for case in cases}
+        many = {case: [] for case in cases}
+        for _ in range(repeat):
+            for case in cases:
+                one[case].append(timed(1, case))
+                many[case].append(timed(1 + steps, case))
         linear_step = None
-        for material, nu in (("linear", 0.3), ("neo_hookean", 0.3), ("neo_hookean", 0.5)):
-            def scene(n, material=material, nu=nu):
-                return scene_from_dict({"particle": {"shape": "prolate", "aspect_ratio": 0.8, "poisson_ratio": nu,
-                                                     "material": material},
-                                        "flow": {"capillary_number": 0.1}, "wall": {"height": 3.0},
-                                        "effects": {"deformation_velocity": True}, "mesh": {"level": level},
-                                        "time": {"t_end": 0.05 * n, "dt": 0.05}})
-
-            def timed(n):
-                t = time.perf_counter()
-                _, status, reason, _ = simulate(scene(n))
-                assert status == "completed", reason
-                return time.perf_counter() - t
-
-            timed(1)  # compile, caches
-            one = timed(1)
-            step = (timed(1 + steps) - one) / steps
+        for case in cases:
+            material, nu = case
+            step = (min(many[case]) - min(one[case])) / steps
             linear_step = linear_step or step
             size = lu = ""
             if material != "linear":
-                solid = ParticleModel(scene(1)).solid
+                solid = ParticleModel(scene(1, *case)).solid
                 solid.traction_jacobian(np.zeros_like(solid.body.nodes))  # factorises the tangent, as a run does
                 stats = solid.fem.stats()
-                size, lu = stats["unknowns"], f"{12 * (stats['lu_nnz'] or 0) / 2**20:.0f}"  # value + index
+                size, lu = stats["unknowns"], f"{8 * (stats['lu_nnz'] or 0) / 2**20:.0f}"  # float32 value + index
             print(f"{level:5d} {material:>12} {nu:5.2f} {1e3 * step:8.1f} {step / linear_step:8.2f} {size!s:>12} "
-                  f"{lu:>7} {one - step:9.2f}")
+                  f"{lu:>7} {min(one[case]) - step:9.2f}")
 
 
 def main():

@@ -153,12 +153,14 @@ def test_assembled_tangent_against_finite_differences(kind, nu):
         assert abs(np.log2(e[0] / e[1]) - 2) < 0.05, e  # measured order 2.00
 
 
+@pytest.mark.parametrize("precision", ["double", "single"])
 @pytest.mark.parametrize("nu", [0.3, 0.5])
-def test_corner_tangent_against_finite_differences_of_the_solve(nu):
+def test_corner_tangent_against_finite_differences_of_the_solve(nu, precision):
     """corner_tangent's dT/dx_c, dx_s/dx_c and dlam/dx_c against differences of
     corner_driven itself, at a finitely deformed state (level 1; at nu = 1/2 the
-    bordered exact problem, lam = 0)."""
-    b = body(1, nu)
+    bordered exact problem, lam = 0), with double and single-precision LUs (the
+    coupling's: the solves converge on float64 residuals, the tangent refined)."""
+    b = body(1, nu, lu_precision=precision)
     X = surface(1).vertices
     xc = X @ np.diag([1.2, 1 / np.sqrt(1.2), 1 / np.sqrt(1.2)]).T
     eq = b.corner_driven(xc)
@@ -173,7 +175,7 @@ def test_corner_tangent_against_finite_differences_of_the_solve(nu):
     errs = (np.abs(fT - dT @ d.ravel()).max() / np.abs(fT).max(),
             np.abs(fx - dxs @ d.ravel()).max() / np.abs(fx).max(),
             abs(fl - dlam @ d.ravel()) / abs(fl) if nu < 0.5 else np.abs(dlam).max())
-    show("corner tangent FD", nu, errs)
+    show("corner tangent FD", nu, precision, errs)
     # measured (nu = 0.3) 1.1e-9, 6.0e-10, 1.3e-9; (0.5) 2.0e-9, 1.1e-8 (h^2 and the 1e-10 solves)
     assert max(errs) < 3e-8, errs
 

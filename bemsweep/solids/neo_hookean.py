@@ -147,6 +147,10 @@ FRESH_SOLVES = 3
 #: is then of the size of the converged states' own errors)
 SECANT_MEMORY = 8
 SECANT_FLOOR = 1e4
+#: the warm start's affine combination of equilibria (see _Problem.warm_state): the ridge on
+#: its normalised least squares, and the largest weight it may take
+EXTRAPOLATION_RIDGE = 1e-6
+EXTRAPOLATION_LIMIT = 10.0
 #: iterates kept for the Anderson mixing of the chord steps
 ANDERSON_DEPTH = 5
 #: surface rule for integrands with the area element (the fluid projects with degree 8)
@@ -158,6 +162,9 @@ POLY_DEGREE = 5
 #: accurate to 4e-13; 0 gives 5e-11 at nu = 1/2)
 PIVOT_THRESHOLD = 0.001
 ORDERING = "MMD_AT_PLUS_A"
+#: LU precisions (see _Factor): level 2, single's solves take 3.7 ms and its factorisations
+#: 0.24 s against 6.1 ms and 0.42 s in double, for the same solves per coupled call
+LU_DTYPES = {"double": np.float64, "single": np.float32}
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
@@ -405,20 +412,38 @@ class CornerEquilibrium(Equilibrium):
 
 class _Factor:
     """A factorised tangent (unknowns in the problem's nested-dissection order), the
-    prescribed-column block B of the same assembly and the state they belong to."""
+    prescribed-column block B of the same assembly and the state they belong to.  A
+    single-precision LU (``lu_precision`` "single") serves chord steps that correct
+    float64 residuals, so its rounding (~1e-6 of a solve at level 1) only slows their
+    contraction, far less than the tangent's staleness does; there ``refine`` adds one
+    float64 correction (iterative refinement: 1e-12 at level 1), for what must be exact."""
 
-    def __init__(self, A, B, z, fixed, perm):
-        self.lu = splu(A, permc_spec=ORDERING, diag_pivot_thresh=PIVOT_THRESHOLD,
+    def __init__(self, A, B, z, fixed, perm, dtype=np.float64):
+        self.lu = splu(A.astype(dtype), permc_spec=ORDERING, diag_pivot_thresh=PIVOT_THRESHOLD,
                        options=dict(SymmetricMode=True))
+        self.single = dtype != np.float64
+        self.A = A
         self.B = B
         self.z = z.copy()
         self.fixed = fixed.copy()
         self.perm = perm
         self.Z = None  # -A^-1 B, dense, once corner_tangent has asked for it
 
-    def solve(self, rhs):
-        out = np.empty_like(rhs)
-        out[self.perm] = self.lu.solve(np.ascontiguousarray(rhs[self.perm]))
+    def _lu_solve(self, rhs):
+        if not self.single:
+            return self.lu.solve(np.ascontiguousarray(rhs))
+        # each column scaled to a largest entry of 1: a residual of 1e-9 stays far from float32's underflow
+        scale = np.max(np.abs(rhs), axis=0)
+        scale = np.where(scale > 0, scale, 1.0)
+        return self.lu.solve(np.ascontiguousarray(rhs / scale, dtype=self.lu.L.dtype)).astype(float) * scale
+
+    def solve(self, rhs, refine=False):
+        b = rhs[self.perm]
+        x = self._lu_solve(b)
+        if refine and self.single:
+            x += self._lu_solve(b - self.A @ x)
+        out = np.empty_like(rhs, dtype=float)
+        out[self.perm] = x
         return out
 
     @property
@@ -441,10 +466,12 @@ class NeoHookeanBody:
     (reference = ``volume_mesh.nodes``), shear modulus G (units mu gamma_dot) and
     Poisson ratio nu in [0, 1/2].  See the module docstring for the model and the solver;
     ``rtol`` is the residual tolerance relative to the surface load; ``modified`` False
-    refactors at every Newton step (plain Newton)."""
+    refactors at every Newton step (plain Newton); ``lu_precision`` "single" keeps its
+    LUs in float32 (see _Factor; the coupling's choice), "double" solves to round-off."""
 
     def __init__(self, volume_mesh, shear_modulus, poisson_ratio, *, quadrature_degree=3, gauge="current",
-                 rtol=1e-10, max_iterations=40, modified=True, refactor_cost=50, relax_volume=False):
+                 rtol=1e-10, max_iterations=40, modified=True, refactor_cost=50, relax_volume=False,
+                 lu_precision="double"):
         self.mesh = volume_mesh
         self.surface = volume_mesh.surface
         self.shear_modulus = float(shear_modulus)
@@ -453,6 +480,9 @@ class NeoHookeanBody:
         if gauge not in ("current", "reference"):
             raise InputError(f"gauge {gauge!r}: must be current or reference")
         self.gauge = gauge
+        if lu_precision not in LU_DTYPES:
+            raise InputError(f"lu_precision {lu_precision!r}: must be one of {', '.join(LU_DTYPES)}")
+        self.lu_dtype = LU_DTYPES[lu_precision]
         self.rtol = float(rtol)
         self.max_iterations = int(max_iterations)
         self.modified = bool(modified)
@@ -504,6 +534,7 @@ class NeoHookeanBody:
         sp_, sw = triangle_rule(SURFACE_DEGREE)
         psi8, dxi8, deta8, phi8 = _triangle_shapes(sp_)
         self._dxi8, self._deta8, self._phi8, self._sw8 = dxi8, deta8, phi8, np.asarray(sw)
+        self._phi8_pairs = np.einsum("qk,ql->qkl", phi8, phi8).reshape(len(sw), 9)
         dA0 = self._area_elements(Xs)
         self.reference_area = float(dA0.sum())
         # int_S0 psi_a phi_l dS0 per element (Ne, 6, 3): the nominal traction's load
@@ -524,13 +555,13 @@ class NeoHookeanBody:
     # ------------------------------------------------------------ surface helpers
     def _area_elements(self, xs_el):
         """|x_xi x x_eta| w at the degree-8 rule's points (Ne, Q)."""
-        t0 = np.einsum("eai,qa->eqi", xs_el, self._dxi8)
-        t1 = np.einsum("eai,qa->eqi", xs_el, self._deta8)
+        t0 = np.matmul(self._dxi8, xs_el)
+        t1 = np.matmul(self._deta8, xs_el)
         return np.linalg.norm(np.cross(t0, t1), axis=2) * self._sw8
 
     def _mass(self, dA):
         """The linear-density mass matrix int phi_k phi_l dS (Nv, Nv), area weights dA (Ne, Q)."""
-        local = np.einsum("eq,qk,ql->ekl", dA, self._phi8, self._phi8)
+        local = dA @ self._phi8_pairs  # (Ne, 9): int phi_k phi_l dS per element
         return sp.csc_matrix((local.ravel(), (self._mass_rows, self._mass_cols)), shape=(self.n_corners,) * 2)
 
     def _area_vectors(self, xs_el):
@@ -645,7 +676,8 @@ class NeoHookeanBody:
 
     def dirichlet(self, surface_positions, warm=None, mean_pressure=0.0):
         """:class:`DirichletEquilibrium` with every surface node at ``surface_positions``
-        (Nn, 3).  ``warm``: a previous DirichletEquilibrium of this body to start from.
+        (Nn, 3).  ``warm``: a previous DirichletEquilibrium of this body to start from, or
+        a sequence of them, newest last (:meth:`_Problem.warm_state`).
         ``mean_pressure``: at nu = 1/2 the volume mean of p, which the displacement leaves
         free (the reaction carries it as a uniform pressure load)."""
         xs = np.asarray(surface_positions, float)
@@ -655,7 +687,8 @@ class NeoHookeanBody:
 
     def corner_driven(self, corner_positions, warm=None, volume_direction=None):
         """:class:`CornerEquilibrium` with the surface corners at ``corner_positions``
-        (Nv, 3); see the module docstring.  ``warm``: a previous CornerEquilibrium.
+        (Nv, 3); see the module docstring.  ``warm``: a previous CornerEquilibrium, or a
+        sequence of them, newest last, to extrapolate from (:meth:`_Problem.warm_state`).
 
         ``volume_direction`` w (Nv, 3), the volume-free body only (nu = 1/2,
         ``relax_volume``): the corners sit instead at x_c + a w, with the amplitude a
@@ -664,10 +697,9 @@ class NeoHookeanBody:
         unknown and row, bordered on the same factorisation (one solve per
         factorisation and call, none where the dense corner tangent is kept), in place
         of a secant search over calls.  A callable w(surface positions (Nn, 3)) ->
-        (Nv, 3) is evaluated once, at the volume-free state for x_c as the solve first
-        has it: the kept tangent's prediction from ``warm``, or the converged
-        volume-free solution of a cold solve (so w is what a secant search from the
-        volume-free solution would use, to the prediction's error)."""
+        (Nv, 3) is evaluated once: at the warm start with its corners moved to x_c (so
+        that the prediction and the shift's response to the corners share one solve),
+        or at the converged volume-free solution of a cold solve."""
         xc = np.asarray(corner_positions, float)
         if xc.shape != (self.n_corners, 3):
             raise InputError(f"corner positions: shape {xc.shape}, need ({self.n_corners}, 3)")
@@ -768,7 +800,7 @@ class _Problem:
         return self._build(self.slots_A, self.A_struct, values), self._build(self.slots_B, self.B_struct, values)
 
     def factorise(self, z, fixed):
-        return _Factor(*self._tangents(z, fixed), z, fixed, self.perm)
+        return _Factor(*self._tangents(z, fixed), z, fixed, self.perm, self.body.lu_dtype)
 
     def linearise_at(self, z, fixed):
         """The state the next chord solves linearise about (a subclass may update rows
@@ -805,8 +837,10 @@ class _Problem:
 
     def _predict(self, factor, R, dfix, z=None, fixed=None):
         """-A^-1 B dfix, the tangent's response to a change of the prescribed positions
-        (z, fixed: the state it starts from and the target, for a subclass)."""
-        d = dfix if R is None else (dfix.reshape(-1, 3) @ R).reshape(-1)  # Q_f^T dfix
+        (z, fixed: the state it starts from and the target, for a subclass); dfix
+        (n_fixed,) or (n_fixed, k), columns in one solve."""
+        d = dfix if R is None else np.einsum("nik,ij->njk", dfix.reshape(len(dfix) // 3, 3, -1), R).reshape(
+            dfix.shape)  # Q_f^T dfix
         dz = factor.Z @ d if factor.Z is not None else -factor.solve(factor.B @ d)
         return self._rotate(dz, R)
 
@@ -815,6 +849,8 @@ class _Problem:
         self.prepare(**kw)
         b = self.body
         stats = dict(factorisations=0, iterations=0)
+        if warm is not None and not isinstance(warm, Equilibrium):
+            warm = list(warm) or None
         if warm is None:
             z0, fixed0 = self.reference_state()
             if self.reference_factor is None:
@@ -822,7 +858,7 @@ class _Problem:
                 stats["factorisations"] += 1
             factor = self.reference_factor
         else:
-            z0, fixed0 = self.state_of(warm)
+            z0, fixed0 = self.warm_state(warm, fixed)
             if self.factor is None or (b.modified and self.excess >= b.refactor_cost):
                 # the solves the kept factorisation has cost beyond a fresh one's pay for a new one
                 self.factor = self.factorise(z0, fixed0)
@@ -847,6 +883,32 @@ class _Problem:
             positions=x, iterations=stats["iterations"], factorisations=stats["factorisations"], least_J=J,
             least_J_element=e, largest_stretch=b.largest_stretch(x), residuals=tuple(history),
             tolerance=info["tol"] / info["scale"] if info["scale"] > 0 else np.inf))
+
+    def warm_state(self, warm, fixed):
+        """Where a warm solve starts: the state of an equilibrium, or of several (newest
+        last) the affine combination sum a_k z_k (sum a_k = 1) whose prescribed positions
+        come closest to ``fixed`` (least squares, EXTRAPOLATION_RIDGE): along a trajectory
+        that extrapolates the solution to the curve's order in the prescribed motion,
+        and the predictor then carries only what lies off the equilibria's span (level 2,
+        four equilibria: the residual after the prediction 1.6e-4 of the load against
+        4.4e-3 from the newest alone).  Weights beyond EXTRAPOLATION_LIMIT (equilibria
+        too alike to span anything) fall back to the newest."""
+        if isinstance(warm, Equilibrium):
+            return self.state_of(warm)
+        states = [self.state_of(w) for w in warm]
+        z, f = states[-1]
+        if len(states) == 1:
+            return z, f
+        D = np.column_stack([s[1] - f for s in states[:-1]])
+        size = np.linalg.norm(D, axis=0)
+        if not np.all(size > 0):
+            return z, f
+        Dn = D / size
+        beta = np.linalg.solve(Dn.T @ Dn + EXTRAPOLATION_RIDGE * np.eye(len(size)), Dn.T @ (fixed - f)) / size
+        a = np.append(beta, 1.0 - beta.sum())
+        if not np.max(np.abs(a)) <= EXTRAPOLATION_LIMIT:
+            return z, f
+        return (sum(ak * s[0] for ak, s in zip(a, states)), sum(ak * s[1] for ak, s in zip(a, states)))
 
     #: the stages of a solve (see _Corner), and those of a retry after a failed warm solve
     fallback = None
@@ -1173,6 +1235,7 @@ class _Corner(_Problem):
 
     def prepare(self, volume_direction=None):
         b = self.body
+        self._row = None  # the current gauge row (see _current_gauge): one per solve at least
         self.shift = None
         self._shift_u = None
         self._pending = None
@@ -1270,8 +1333,9 @@ class _Corner(_Problem):
         return factor
 
     def linearise_at(self, z, fixed):
+        # the gauge row is taken at the first chord step of each factorisation and frame: it
+        # moves less over one call's iterates than their own corrections
         self._row_state = (z, fixed) if self.body.gauge == "current" else None
-        self._row = None
 
     def _gauge_row(self, z, fixed):
         """The gauge row's derivative (n,) at a state: h_l at T_l, sum_l T_l . dh_l/dx at
@@ -1296,14 +1360,14 @@ class _Corner(_Problem):
         the stale row dominates the chord steps' residual otherwise)."""
         if getattr(self, "_row_state", None) is None or getattr(factor, "gauge_row", None) is None:
             return y
-        if self._row is None:
-            self._row = self._gauge_row(*self._row_state) - self._rotate(factor.gauge_row, R)
+        if self._row is None or self._row[0] is not factor or self._row[1] is not R:
+            self._row = (factor, R, self._gauge_row(*self._row_state) - self._rotate(factor.gauge_row, R))
         if factor.gauge_inverse is None:
             e = np.zeros(self.n)
             e[self.n - 1] = 1.0
-            factor.gauge_inverse = factor.solve(e)
+            factor.gauge_inverse = factor.solve(e, refine=True)
         v = self._rotate(factor.gauge_inverse, R)
-        d = self._row
+        d = self._row[2]
         return y - np.multiply.outer(v, (d @ y) / (1.0 + d @ v))
 
     def _gauge_vectors(self, x, a=None):
@@ -1391,7 +1455,7 @@ class _Corner(_Problem):
         if getattr(factor, "u", None) is None:
             c = np.zeros(self.n)
             c[self.n - 1] = -1.0
-            factor.u = factor.solve(c)
+            factor.u = factor.solve(c, refine=True)  # the dense corner tangent is bordered with it
         return self._rotate(factor.u, R)
 
     def _bordered(self, factor, R, y0, rho_mu):
@@ -1412,13 +1476,18 @@ class _Corner(_Problem):
         return self._bordered(factor, R, y0, rhs[self.n])
 
     def _predict(self, factor, R, dfix, z=None, fixed=None):
-        dz = super()._predict(factor, R, dfix)  # -A^-1 B dfix
         if not self.bordered:
-            return dz
+            return super()._predict(factor, R, dfix)  # -A^-1 B dfix
         if self.stage == "relaxed":
-            return np.concatenate([dz, [0.0]])
-        if z is not None:  # a callable direction: at the volume-free prediction
-            self._direction_at(z + np.concatenate([dz, [0.0]]), fixed)
+            return np.concatenate([super()._predict(factor, R, dfix), [0.0]])
+        if z is not None:  # a callable direction: at the start state with the target corners
+            self._direction_at(z, fixed)
+        if self.shift is not None:  # the shift's column -A^-1 B w beside the prediction's: one solve
+            both = super()._predict(factor, R, np.column_stack([dfix, self.shift]))
+            dz = both[:, 0]
+            self._shift_u = (factor, R, -both[:, 1])
+        else:
+            dz = super()._predict(factor, R, dfix)
         # the exact body keeps its mu (0); a shifted solve takes it to 0 to first order
         rho = 0.0 if self.exact_volume or z is None else -self.body.shear_modulus * self.body.reference_volume * z[self.n - 1]
         return self._bordered(factor, R, dz, rho)
@@ -1442,7 +1511,7 @@ class _Corner(_Problem):
             R = self.rotation(self.factor, fixed)
         f = self.factor
         if f.Z is None:
-            f.Z = -f.solve(f.B.toarray())
+            f.Z = -f.solve(f.B.toarray(), refine=True)
         nc3 = 3 * b.n_corners
         Z = f.Z if R is None else self._rotate(f.Z, R) @ np.kron(np.eye(b.n_corners), R).T
         if self.exact_volume:

@@ -26,6 +26,9 @@ from bemsweep.solids.neo_hookean import NeoHookeanBody
 
 #: equilibria kept per body (a step's stages revisit their states; two keys each)
 KEPT_EQUILIBRIA = 8
+#: the newest solved equilibria a solve extrapolates its start from (level 2: 4.0 solves a
+#: call against 4.6 from the newest alone; 3: 4.2, 5 or 6: 4.0)
+WARM_HISTORY = 4
 #: the interior's Newton tolerance in the coupling: 1e-8 of the load moves a run's D by 1e-10
 #: against 1e-10 (level 2, prolate at h = 3; the step's own error is ~1e-4) and saves 16%
 COUPLING_RTOL = 1e-8
@@ -45,8 +48,9 @@ class NeoHookeanSolid:
         self.volume_mesh = volume_mesh(body)
         # incompressible: the volume-free body, whose corners are then held to the volume
         self.fem = NeoHookeanBody(self.volume_mesh, self.shear_modulus, self.poisson_ratio,
-                                  relax_volume=self.incompressible, rtol=COUPLING_RTOL)
+                                  relax_volume=self.incompressible, rtol=COUPLING_RTOL, lu_precision="single")
         self._equilibria = {}  # a state's corner displacements (bytes) -> equilibrium, newest last
+        self._solved = []  # the newest WARM_HISTORY solved equilibria, in the order solved
 
     @property
     def coordinate_size(self):
@@ -56,17 +60,17 @@ class NeoHookeanSolid:
     def equilibrium(self, displacement):
         """The equilibrium whose corners sit at X + u (cached by u's corners: the stages and
         the records of a step ask for the same states, and a settled state for its own),
-        warm-started from the newest one."""
+        warm-started from the newest solved ones (extrapolated along the trajectory)."""
         u = np.asarray(displacement, float)[: self.body.n_vertices]
         key = u.tobytes()
         eq = self._equilibria.pop(key, None)
         if eq is None:
-            warm = next(reversed(self._equilibria.values()), None)
             corners = self.body.vertices + u
             if self.incompressible:  # the corners shifted along w until the volume is V0
-                eq = self.fem.corner_driven(corners, warm=warm, volume_direction=self._volume_direction)
+                eq = self.fem.corner_driven(corners, warm=self._solved, volume_direction=self._volume_direction)
             else:
-                eq = self.fem.corner_driven(corners, warm=warm)
+                eq = self.fem.corner_driven(corners, warm=self._solved)
+            self._solved = (self._solved + [eq])[-WARM_HISTORY:]
         self._equilibria[key] = eq
         self._equilibria[self._settled(eq)[: self.body.n_vertices].tobytes()] = eq
         while len(self._equilibria) > KEPT_EQUILIBRIA:

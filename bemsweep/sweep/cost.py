@@ -66,12 +66,13 @@ def memory_per_point(scene):
     if scene.is_elastic and scene.particle.material == "linear":
         ne = body.n_vertices if scene.mesh.elastic_order == 1 else len(body.nodes)
         elastic = 3 * (3 * ne + 6) ** 2 * 8  # while building: H, G and the bordered LU
-    elif scene.is_elastic:  # the finite-element interior's sparse LU, and its dense tangent on the corners
+    elif scene.is_elastic:  # the interior's float32 LU (value + index), its dense response to the corners, the corner tangent
         from bemsweep.geometry.volume import volume_mesh
 
         vm = volume_mesh(body)
         unknowns = 3 * len(vm.nodes) + len(vm.vertex_indices)
-        elastic = 12 * LU_FILL * unknowns**1.5 + 3 * (3 * body.n_vertices) ** 2 * 8
+        nc = 3 * body.n_vertices
+        elastic = 8 * LU_FILL * unknowns**1.5 + 8 * unknowns * nc + 3 * nc**2 * 8
     return fluid + elastic
 
 
