@@ -95,9 +95,13 @@ bound giving way to it; and the predictor learns from the converged solves on it
 SECANT_MEMORY of them), so that along a trajectory it lands 5-10x closer.  The kept
 factorisation is used in the frame of the current corners (a rigid rotation fitted to
 them: the equations are objective), so that a tumbling body keeps it.  A call starts
-from the previous solution (``warm``) or from the reference state, with a predictor (the
-tangent's response to the change of the prescribed positions); a failed solve is retried
-in halved increments of the prescribed motion.  Converged: residual norm <= rtol (1e-10)
+from the previous solution (``warm``), or from the affine combination of several
+(``warm`` a sequence: :meth:`_Problem.warm_state`, an extrapolation along a trajectory),
+or from the reference state, with a predictor (the tangent's response to the change of
+the prescribed positions); a failed solve is retried in halved increments of the
+prescribed motion.  The mixing also keeps RECYCLED_PAIRS secant pairs of earlier calls
+on the same LU.  The coupling keeps its LUs in single precision (``lu_precision``,
+:class:`_Factor`): half the memory traffic of a solve, which is memory-bound.  Converged: residual norm <= rtol (1e-10)
 times the norm of the surface load, or <= atol (1e-13 G |S0|: round-off at small strain).
 The sparsity pattern is fixed per mesh and problem: the unknowns are ordered once by a
 geometric nested dissection of the nodes and the index arrays that sum element entries
@@ -153,6 +157,10 @@ EXTRAPOLATION_RIDGE = 1e-6
 EXTRAPOLATION_LIMIT = 10.0
 #: iterates kept for the Anderson mixing of the chord steps
 ANDERSON_DEPTH = 5
+#: the chord steps' (state change, residual change) pairs kept across the calls on one
+#: factorisation, for the mixing of the next calls' steps (their tangent drifts slowly;
+#: level 2: 3.4-3.9 solves a warm call against 3.8-4.0 without)
+RECYCLED_PAIRS = 10
 #: surface rule for integrands with the area element (the fluid projects with degree 8)
 SURFACE_DEGREE = 8
 #: surface rule exact for the polynomial integrands (area vectors times shape functions)
@@ -162,9 +170,10 @@ POLY_DEGREE = 5
 #: accurate to 4e-13; 0 gives 5e-11 at nu = 1/2)
 PIVOT_THRESHOLD = 0.001
 ORDERING = "MMD_AT_PLUS_A"
-#: LU precisions (see _Factor): level 2, single's solves take 3.7 ms and its factorisations
-#: 0.24 s against 6.1 ms and 0.42 s in double, for the same solves per coupled call
-LU_DTYPES = {"double": np.float64, "single": np.float32}
+#: LU precisions (see _Factor), each with its diagonal pivot threshold: single keeps every
+#: diagonal pivot, since its chord steps correct float64 residuals anyway (level 2, nu = 1/2:
+#: fill 2.27e6 against 3.19e6 at 0.001, a solve's error 3.0e-6 against 8.9e-6)
+LU_DTYPES = {"double": (np.float64, PIVOT_THRESHOLD), "single": (np.float32, 0.0)}
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
@@ -418,8 +427,9 @@ class _Factor:
     contraction, far less than the tangent's staleness does; there ``refine`` adds one
     float64 correction (iterative refinement: 1e-12 at level 1), for what must be exact."""
 
-    def __init__(self, A, B, z, fixed, perm, dtype=np.float64):
-        self.lu = splu(A.astype(dtype), permc_spec=ORDERING, diag_pivot_thresh=PIVOT_THRESHOLD,
+    def __init__(self, A, B, z, fixed, perm, precision=LU_DTYPES["double"]):
+        dtype, pivot_threshold = precision
+        self.lu = splu(A.astype(dtype), permc_spec=ORDERING, diag_pivot_thresh=pivot_threshold,
                        options=dict(SymmetricMode=True))
         self.single = dtype != np.float64
         self.A = A
@@ -983,6 +993,7 @@ class _Problem:
         fresh = False
         first = stats["iterations"]
         kept = []  # (z, W r, f = -A_f^-1 r) of the iterates on this factorisation: the Anderson mixing's memory
+        recycled = self._recycled(factor)
         while norm > info["tol"]:
             if stats["iterations"] - first >= b.max_iterations:
                 raise _Failure(f"Newton did not converge in {b.max_iterations} iterations", info)
@@ -991,12 +1002,13 @@ class _Problem:
                 f = -self._solve(factor, R, r)
                 stats["iterations"] += 1
                 wr = self.weights * r
-                dz = self._mixed(kept, z, wr, f) if kept and b.modified and not fresh else f
+                dz = self._mixed(kept, z, wr, f, recycled) if (kept or recycled) and b.modified and not fresh else f
                 zt = z + dz
                 rt, it_info = self.residual(zt, fixed)
                 nt = np.inf if it_info["inverted"] else self.norm(rt)
                 if dz is not f and not nt <= KEEP_FACTOR * norm:  # the mixed step did not pay: the chord step
                     kept = []
+                    recycled = []
                     dz = f
                     zt = z + dz
                     rt, it_info = self.residual(zt, fixed)
@@ -1014,9 +1026,14 @@ class _Problem:
             kept = []
             # the kept factorisation contracts too little: refactor here
             factor = self.factorise(z, fixed)
+            recycled = []
             R = None
             stats["factorisations"] += 1
             fresh = True
+        if RECYCLED_PAIRS and factor is self._recycle[0]:
+            pairs = [(kept[j + 1][0] - kept[j][0] + kept[j + 1][2] - kept[j][2], kept[j + 1][1] - kept[j][1])
+                     for j in range(len(kept) - 1)]
+            self._recycle = (factor, (self._recycle[1] + pairs)[-RECYCLED_PAIRS:])
         if predicted is not None and predicted[3] is factor:
             z0, d, dz, _ = predicted
             self._learn(factor, d, self._rotate(z - z0, None if R is None else R.T) - dz)
@@ -1031,17 +1048,26 @@ class _Problem:
             self._weights = w
         return self._weights
 
+    def _recycled(self, factor):
+        """The pairs kept from earlier calls on ``factor`` (a new factorisation starts none)."""
+        if getattr(self, "_recycle", None) is None or self._recycle[0] is not factor \
+                or (self._recycle[1] and len(self._recycle[1][0][1]) != self.n_state):
+            self._recycle = (factor, [])
+        return list(self._recycle[1])
+
     @staticmethod
-    def _mixed(kept, z, wr, f):
+    def _mixed(kept, z, wr, f, recycled=()):
         """The Anderson (type II) step from z: z_k + f_k - (dZ + dF) g with g minimising
-        |W (r_k - dR g)| over the differences of the kept iterates and this one (for a
-        linear residual, right-preconditioned GMRES on the kept factorisation)."""
+        |W (r_k - dR g)| over the differences of the kept iterates and this one, and the
+        ``recycled`` pairs (dZ + dF, dR) of earlier calls on this factorisation (for a
+        linear residual, right-preconditioned GMRES on the kept factorisation, its Krylov
+        space recycled)."""
         zs = [k[0] for k in kept] + [z]
         rs = [k[1] for k in kept] + [wr]
         fs = [k[2] for k in kept] + [f]
-        dR = np.column_stack([rs[j + 1] - rs[j] for j in range(len(kept))])
+        dR = np.column_stack([p[1] for p in recycled] + [rs[j + 1] - rs[j] for j in range(len(kept))])
         g = np.linalg.lstsq(dR, wr, rcond=None)[0]
-        dZ = np.column_stack([zs[j + 1] - zs[j] + fs[j + 1] - fs[j] for j in range(len(kept))])
+        dZ = np.column_stack([p[0] for p in recycled] + [zs[j + 1] - zs[j] + fs[j + 1] - fs[j] for j in range(len(kept))])
         return f - dZ @ g
 
     def _secant(self, factor, d):
