@@ -11,6 +11,7 @@ from bemsweep import ellipsoid_theory as theory
 from bemsweep.dynamics import simulate
 from bemsweep.errors import MeshError
 from bemsweep.scene import scene_from_dict
+from bemsweep.solids.neo_hookean_solid import COUPLING_RTOL
 
 
 def sphere_run(material, poisson_ratio, ca, t_end, dt=0.05, level=1):
@@ -53,7 +54,9 @@ def test_an_incompressible_sphere_deforms_as_the_exact_theory_and_keeps_its_volu
     run = sphere_run("neo_hookean", 0.5, ca, t_end)
     assert d_error[0] < run["D"] / D - 1 < d_error[1], (run, D)
     assert theta_error[0] < run["theta"] - theta < theta_error[1], (run, theta)
-    assert run["volume_change"] < 1e-9  # measured 0 to 7 digits (the corners are held to 1e-10)
+    # the corners hold the volume to round-off, the settled edge nodes to the interior's tolerance:
+    # measured 3.7e-8 (Ca 0.2) and 1.0e-8 (0.5) at COUPLING_RTOL = 1e-6
+    assert run["volume_change"] < 0.1 * COUPLING_RTOL
 
 
 def test_the_incompressible_spheres_stresslet_follows_the_exact_theory():

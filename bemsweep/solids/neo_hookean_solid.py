@@ -29,9 +29,11 @@ KEPT_EQUILIBRIA = 8
 #: the newest solved equilibria a solve extrapolates its start from (level 2: 4.0 solves a
 #: call against 4.6 from the newest alone; 3: 4.2, 5 or 6: 4.0)
 WARM_HISTORY = 4
-#: the interior's Newton tolerance in the coupling: 1e-8 of the load moves a run's D by 1e-10
-#: against 1e-10 (level 2, prolate at h = 3; the step's own error is ~1e-4) and saves 16%
-COUPLING_RTOL = 1e-8
+#: the interior's Newton tolerance in the coupling, relative to its load.  Level 2, prolate
+#: r = 0.8 at h = 3, Ca = 0.1, nu = 1/2, 40 steps of gamma_dot dt = 0.05, against 1e-10: D
+#: moves by 1.6e-8, the tilt by 2.2e-5 deg, the volume by 1.7e-8 (the step's own error,
+#: dt against dt/2: D 1e-3, tilt 2 deg), for 42% fewer solves (1e-8: 17%, D 2e-10)
+COUPLING_RTOL = 1e-6
 
 
 class NeoHookeanSolid:
