@@ -129,8 +129,9 @@ def test_an_incompressible_bodys_fluid_has_no_flux_and_ignores_a_uniform_pressur
 def test_spheroids_either_side_of_the_exact_boundary_take_its_regimes_and_periods(aspect_ratio, regime):
     """Incompressible prolates at Ca = 0.2, unbounded, either side of the theory's
     tumbling/trembling boundary r_c = 0.601 (configs/finite-strain-theory.toml bisects
-    the model's to 0.603): the regime, and the period short by the level-1 fluid's error in
-    the rotation rate (Omega 2.1% high at level 1; measured on the grid: -1.7% at Ca = 0.2)."""
+    the model's to 0.603): the regime, the period short by the level-1 fluid's error in
+    the rotation rate (Omega 2.1% high at level 1; measured on the grid: -1.7% at Ca = 0.2),
+    and the trembling inclination's range."""
     from bemsweep.classify import classify_regime
     from bemsweep.trajectory import make_trajectory
 
@@ -144,6 +145,12 @@ def test_spheroids_either_side_of_the_exact_boundary_take_its_regimes_and_period
     exact = theory.spheroid_orbit(aspect_ratio, 0.2)
     assert found.regime == exact.regime == regime
     assert -0.020 < found.period / exact.period - 1 < -0.015  # measured -1.74% (0.58), -1.72% (0.63)
+    if regime == "trembling":  # the inclination's least and largest over the last period, against the theory's
+        t = np.asarray(rec.time)
+        theta = np.asarray(rec.inclination, float)[t > t[-1] - exact.period]  # degrees
+        low, high = np.degrees(exact.theta_range)  # 4.67 and 69.15 deg
+        # measured -0.61 and +0.03 deg (level 2 at r = 0.7: -0.27 and -0.24)
+        assert -0.9 < theta.min() - low < -0.35 and -0.25 < theta.max() - high < 0.3, (theta.min(), theta.max())
 
 
 def test_the_incompressible_volume_shift_keeps_the_solids_gauge():

@@ -52,9 +52,9 @@ def relative_cost(scene):
     return steps * n ** 1.4 * (2.0 if scene.has_wall else 1.0)
 
 
-#: the interior's LU nonzeros over unknowns^1.5 (measured at level 2: 2.3e6 (nu = 0.3) and
-#: 3.1e6 (nu = 1/2) for 4157 unknowns; the larger kept)
-LU_FILL = 11.6
+#: the interior's LU nonzeros over unknowns^1.5 (measured at level 2, single precision with
+#: diagonal pivots: 2.27e6 for 4157 unknowns at nu = 0.3 and 1/2)
+LU_FILL = 8.5
 
 
 def memory_per_point(scene):
