@@ -161,6 +161,8 @@ ANDERSON_DEPTH = 5
 #: factorisation, for the mixing of the next calls' steps (their tangent drifts slowly;
 #: level 2: 3.4-3.9 solves a warm call against 3.8-4.0 without)
 RECYCLED_PAIRS = 10
+#: the ridge on the mixing's normal equations (unit columns)
+MIXING_RIDGE = 1e-10
 #: surface rule for integrands with the area element (the fluid projects with degree 8)
 SURFACE_DEGREE = 8
 #: surface rule exact for the polynomial integrands (area vectors times shape functions)
@@ -438,6 +440,15 @@ class _Factor:
         self.fixed = fixed.copy()
         self.perm = perm
         self.Z = None  # -A^-1 B, dense, once corner_tangent has asked for it
+        self._Z_single = None
+
+    @property
+    def Z_single(self):
+        """Z in float32, for the predictor: Z @ d reads Z from memory (16 MB at level 2, as
+        much as a solve), and the prediction needs no more digits than the LU gives."""
+        if self._Z_single is None and self.Z is not None:
+            self._Z_single = self.Z.astype(np.float32)
+        return self._Z_single
 
     def _lu_solve(self, rhs):
         if not self.single:
@@ -851,7 +862,7 @@ class _Problem:
         (n_fixed,) or (n_fixed, k), columns in one solve."""
         d = dfix if R is None else np.einsum("nik,ij->njk", dfix.reshape(len(dfix) // 3, 3, -1), R).reshape(
             dfix.shape)  # Q_f^T dfix
-        dz = factor.Z @ d if factor.Z is not None else -factor.solve(factor.B @ d)
+        dz = factor.Z_single @ d if factor.Z is not None else -factor.solve(factor.B @ d)
         return self._rotate(dz, R)
 
     # ------------------------------------------------------------ the solve
@@ -1066,7 +1077,12 @@ class _Problem:
         rs = [k[1] for k in kept] + [wr]
         fs = [k[2] for k in kept] + [f]
         dR = np.column_stack([p[1] for p in recycled] + [rs[j + 1] - rs[j] for j in range(len(kept))])
-        g = np.linalg.lstsq(dR, wr, rcond=None)[0]
+        # least squares by the normal equations of the unit columns, with a ridge for the
+        # nearly parallel ones (a tenth of lstsq's time; a poor step is caught by its caller)
+        size = np.linalg.norm(dR, axis=0)
+        size[size == 0] = 1.0
+        unit = dR / size
+        g = np.linalg.solve(unit.T @ unit + MIXING_RIDGE * np.eye(len(size)), unit.T @ wr) / size
         dZ = np.column_stack([p[0] for p in recycled] + [zs[j + 1] - zs[j] + fs[j + 1] - fs[j] for j in range(len(kept))])
         return f - dZ @ g
 
