@@ -862,7 +862,10 @@ class _Problem:
         (n_fixed,) or (n_fixed, k), columns in one solve."""
         d = dfix if R is None else np.einsum("nik,ij->njk", dfix.reshape(len(dfix) // 3, 3, -1), R).reshape(
             dfix.shape)  # Q_f^T dfix
-        dz = factor.Z_single @ d if factor.Z is not None else -factor.solve(factor.B @ d)
+        if factor.Z is not None:  # float32 throughout (a float64 d would have numpy cast Z up)
+            dz = (factor.Z_single @ d.astype(np.float32)).astype(float)
+        else:
+            dz = -factor.solve(factor.B @ d)
         return self._rotate(dz, R)
 
     # ------------------------------------------------------------ the solve
