@@ -1,10 +1,30 @@
 """Published results that the solvers are checked against (``docs/theory.md`` section 6).
 
 Each function returns the dimensionless number as published; the accuracy study and the
-validation tests both read them from here.
+validation tests both read them from here.  The exact homogeneous theory of a
+neo-Hookean ellipsoid in unbounded linear flow (Roscoe 1967; Gao, Hu & Ponte Castaneda
+2011), which the finite-strain model is checked against, is a module of its own,
+:mod:`bemsweep.ellipsoid_theory`; its entry points are named here too.
 """
 
 import numpy as np
+
+from bemsweep.ellipsoid_theory import (
+    ellipsoid_stresslet,
+    ellipsoid_trajectory,
+    spheroid_orbit,
+    steady_sphere,
+    steady_sphere_rheology,
+    tumbling_boundary,
+)
+
+__all__ = [
+    "GOLDMAN_COX_BRENNER", "brenner_perpendicular", "faxen_parallel", "jeffery_rate", "jeffery_angle",
+    "jeffery_period",
+    # the finite-strain references (bemsweep.ellipsoid_theory)
+    "ellipsoid_stresslet", "ellipsoid_trajectory", "spheroid_orbit", "steady_sphere", "steady_sphere_rheology",
+    "tumbling_boundary",
+]
 
 #: Goldman, Cox & Brenner (1967) part II, sphere held fixed in shear near a wall:
 #: h/a -> (F / (6 pi mu a h gammadot), T / (4 pi mu a^3 gammadot)).

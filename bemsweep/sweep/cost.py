@@ -72,7 +72,7 @@ def memory_per_point(scene):
         vm = volume_mesh(body)
         unknowns = 3 * len(vm.nodes) + len(vm.vertex_indices)
         nc = 3 * body.n_vertices
-        elastic = 8 * LU_FILL * unknowns**1.5 + 8 * unknowns * nc + 3 * nc**2 * 8
+        elastic = 8 * LU_FILL * unknowns**1.5 + (8 + 4) * unknowns * nc + 3 * nc**2 * 8  # response: float64 + float32
     return fluid + elastic
 
 
