@@ -101,7 +101,8 @@ or from the reference state, with a predictor (the tangent's response to the cha
 the prescribed positions); a failed solve is retried in halved increments of the
 prescribed motion.  The mixing also keeps RECYCLED_PAIRS secant pairs of earlier calls
 on the same LU.  The coupling keeps its LUs in single precision (``lu_precision``,
-:class:`_Factor`): half the memory traffic of a solve, which is memory-bound.  Converged: residual norm <= rtol (1e-10)
+:class:`_Factor`): half the memory traffic of a solve, which is memory-bound.
+Converged: residual norm <= rtol (1e-10; the coupling's: neo_hookean_solid.COUPLING_RTOL)
 times the norm of the surface load, or <= atol (1e-13 G |S0|: round-off at small strain).
 The sparsity pattern is fixed per mesh and problem: the unknowns are ordered once by a
 geometric nested dissection of the nodes and the index arrays that sum element entries
@@ -159,7 +160,7 @@ EXTRAPOLATION_LIMIT = 10.0
 ANDERSON_DEPTH = 5
 #: the chord steps' (state change, residual change) pairs kept across the calls on one
 #: factorisation, for the mixing of the next calls' steps (their tangent drifts slowly;
-#: level 2: 3.4-3.9 solves a warm call against 3.8-4.0 without)
+#: level 2 at rtol 1e-8: 3.4-3.9 solves a warm call against 3.8-4.0 without)
 RECYCLED_PAIRS = 10
 #: the ridge on the mixing's normal equations (unit columns)
 MIXING_RIDGE = 1e-10
@@ -175,7 +176,7 @@ ORDERING = "MMD_AT_PLUS_A"
 #: LU precisions (see _Factor), each with its diagonal pivot threshold: single keeps every
 #: diagonal pivot, since its chord steps correct float64 residuals anyway (level 2, nu = 1/2:
 #: fill 2.27e6 against 3.19e6 at 0.001, a solve's error 3.0e-6 against 8.9e-6)
-LU_DTYPES = {"double": (np.float64, PIVOT_THRESHOLD), "single": (np.float32, 0.0)}
+LU_PRECISIONS = {"double": (np.float64, PIVOT_THRESHOLD), "single": (np.float32, 0.0)}
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
@@ -429,7 +430,7 @@ class _Factor:
     contraction, far less than the tangent's staleness does; there ``refine`` adds one
     float64 correction (iterative refinement: 1e-12 at level 1), for what must be exact."""
 
-    def __init__(self, A, B, z, fixed, perm, precision=LU_DTYPES["double"]):
+    def __init__(self, A, B, z, fixed, perm, precision=LU_PRECISIONS["double"]):
         dtype, pivot_threshold = precision
         self.lu = splu(A.astype(dtype), permc_spec=ORDERING, diag_pivot_thresh=pivot_threshold,
                        options=dict(SymmetricMode=True))
@@ -501,9 +502,9 @@ class NeoHookeanBody:
         if gauge not in ("current", "reference"):
             raise InputError(f"gauge {gauge!r}: must be current or reference")
         self.gauge = gauge
-        if lu_precision not in LU_DTYPES:
-            raise InputError(f"lu_precision {lu_precision!r}: must be one of {', '.join(LU_DTYPES)}")
-        self.lu_dtype = LU_DTYPES[lu_precision]
+        if lu_precision not in LU_PRECISIONS:
+            raise InputError(f"lu_precision {lu_precision!r}: must be one of {', '.join(LU_PRECISIONS)}")
+        self.factor_precision = LU_PRECISIONS[lu_precision]  # (dtype, pivot threshold)
         self.rtol = float(rtol)
         self.max_iterations = int(max_iterations)
         self.modified = bool(modified)
@@ -776,6 +777,7 @@ class _Problem:
         self.factor = None  # the latest factorisation (of any state)
         self.excess = 0.0  # the solves its warm calls took beyond a fresh tangent's FRESH_SOLVES, summed
         self.reference_factor = None
+        self._recycle = (None, [])  # (factorisation, its recycled secant pairs)
 
     def _ordering(self):
         b = self.body
@@ -821,7 +823,7 @@ class _Problem:
         return self._build(self.slots_A, self.A_struct, values), self._build(self.slots_B, self.B_struct, values)
 
     def factorise(self, z, fixed):
-        return _Factor(*self._tangents(z, fixed), z, fixed, self.perm, self.body.lu_dtype)
+        return _Factor(*self._tangents(z, fixed), z, fixed, self.perm, self.body.factor_precision)
 
     def linearise_at(self, z, fixed):
         """The state the next chord solves linearise about (a subclass may update rows
@@ -1064,8 +1066,7 @@ class _Problem:
 
     def _recycled(self, factor):
         """The pairs kept from earlier calls on ``factor`` (a new factorisation starts none)."""
-        if getattr(self, "_recycle", None) is None or self._recycle[0] is not factor \
-                or (self._recycle[1] and len(self._recycle[1][0][1]) != self.n_state):
+        if self._recycle[0] is not factor or (self._recycle[1] and len(self._recycle[1][0][1]) != self.n_state):
             self._recycle = (factor, [])
         return list(self._recycle[1])
 

@@ -26,8 +26,8 @@ from bemsweep.solids.neo_hookean import NeoHookeanBody
 
 #: equilibria kept per body (a step's stages revisit their states; two keys each)
 KEPT_EQUILIBRIA = 8
-#: the newest solved equilibria a solve extrapolates its start from (level 2: 4.0 solves a
-#: call against 4.6 from the newest alone; 3: 4.2, 5 or 6: 4.0)
+#: the newest solved equilibria a solve extrapolates its start from (level 2 at rtol 1e-8:
+#: 4.0 solves a call against 4.6 from the newest alone; 3: 4.2, 5 or 6: 4.0)
 WARM_HISTORY = 4
 #: the interior's Newton tolerance in the coupling, relative to its load.  Level 2, prolate
 #: r = 0.8 at h = 3, Ca = 0.1, nu = 1/2, 40 steps of gamma_dot dt = 0.05, against 1e-10: D
