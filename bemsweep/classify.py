@@ -38,6 +38,10 @@ class Classification:
     reason: str = ""
     height_drift: float = np.nan  # mean d(z_c)/dt over the judged window: lift (> 0) or approach
     period_spread: float = np.nan  # relative spread (max - min) / mean of the last ``repeats`` intervals
+    # the inclination's range after the transient, degrees (trembling and steady; NaN while tumbling):
+    # its middle, not inclination_mean (a time mean), is the centre of a trembling oscillation
+    inclination_least: float = np.nan
+    inclination_largest: float = np.nan
 
     @property
     def regime_code(self):
@@ -139,7 +143,8 @@ def classify_by_inclination(ds, options):
     steady = late_amp < options.steady_tolerance and np.ptp(D[half:]) / 2 <= options.deformation_tolerance * max(d_mean, 1e-12)
     if steady:
         return Classification("tank_treading", np.nan, float(theta[half:].mean()), float(late_amp),
-                              float(D[half:].mean()), float(np.ptp(D[half:]) / 2), np.nan, 1.0)
+                              float(D[half:].mean()), float(np.ptp(D[half:]) / 2), np.nan, 1.0,
+                              inclination_least=float(theta[half:].min()), inclination_largest=float(theta[half:].max()))
     ups = _upward_crossings(t, theta - th_mean)
     if len(ups) < options.min_periods + 1:
         return _unclassified(f"too short: {max(len(ups) - 1, 0)} oscillation periods of theta observed", theta, D)
@@ -148,7 +153,8 @@ def classify_by_inclination(ds, options):
     intervals = np.diff(ups)
     return Classification("trembling", float(intervals.mean()), th_mean, th_amp, d_mean, d_amp,
                           float(len(intervals)), _regularity(intervals),
-                          period_spread=_spread(intervals, options.repeats))
+                          period_spread=_spread(intervals, options.repeats),
+                          inclination_least=float(theta.min()), inclination_largest=float(theta.max()))
 
 
 def period_means(t, y, period, start):

@@ -35,6 +35,10 @@ def test_classifiers_recover_the_regime_and_period(method, regime):
         # same place in its sample interval and the intervals agree to round-off
         assert abs(c.period / period - 1) < 1e-13  # measured 0 (tumbling), 2.2e-16 (trembling)
         assert 1 - c.confidence < 1e-13  # measured 3.3e-16, 2.2e-16: round-off
+        if regime == "trembling":  # 20 +- 15, sampled at its extremes (every 1.5 = 75 samples)
+            assert abs(c.inclination_least - 5.0) < 1e-12 and abs(c.inclination_largest - 35.0) < 1e-12
+        else:
+            assert np.isnan(c.inclination_least) and np.isnan(c.inclination_largest)
     else:
         assert np.isnan(c.period)
         # the late half of the judged window (t >= 25) holds the transient's tail 10 e^-t: 9.3e-12

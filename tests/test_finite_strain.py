@@ -145,12 +145,11 @@ def test_spheroids_either_side_of_the_exact_boundary_take_its_regimes_and_period
     exact = theory.spheroid_orbit(aspect_ratio, 0.2)
     assert found.regime == exact.regime == regime
     assert -0.020 < found.period / exact.period - 1 < -0.015  # measured -1.74% (0.58), -1.72% (0.63)
-    if regime == "trembling":  # the inclination's least and largest over the last period, against the theory's
-        t = np.asarray(rec.time)
-        theta = np.asarray(rec.inclination, float)[t > t[-1] - exact.period]  # degrees
+    if regime == "trembling":  # the inclination's least and largest after the transient, against the theory's
         low, high = np.degrees(exact.theta_range)  # 4.67 and 69.15 deg
-        # measured -0.61 and +0.03 deg (level 2 at r = 0.7: -0.27 and -0.24)
-        assert -0.9 < theta.min() - low < -0.35 and -0.25 < theta.max() - high < 0.3, (theta.min(), theta.max())
+        least, largest = found.inclination_least, found.inclination_largest
+        # measured -0.61 and +0.04 deg (level 2 at r = 0.7: -0.27 and -0.24)
+        assert -0.9 < least - low < -0.35 and -0.25 < largest - high < 0.3, (least, largest)
 
 
 def test_the_incompressible_volume_shift_keeps_the_solids_gauge():

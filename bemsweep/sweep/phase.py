@@ -19,6 +19,8 @@ FIELDS = {
     "period": ("1/gammadot", "time for theta and D to repeat (a tumble: 180 degrees)"),
     "inclination_mean": ("degree", "mean inclination after the transient"),
     "inclination_amplitude": ("degree", "half the peak-to-peak inclination range"),
+    "inclination_least": ("degree", "least inclination after the transient"),
+    "inclination_largest": ("degree", "largest inclination after the transient"),
     "deformation_mean": ("1", "mean Taylor deformation after the transient"),
     "deformation_amplitude": ("1", "half the peak-to-peak Taylor deformation range"),
     "height_drift": ("gammadot a", "mean vertical centroid velocity after the transient"),
