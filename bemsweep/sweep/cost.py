@@ -66,7 +66,7 @@ def memory_per_point(scene):
     if scene.is_elastic and scene.particle.material == "linear":
         ne = body.n_vertices if scene.mesh.elastic_order == 1 else len(body.nodes)
         elastic = 3 * (3 * ne + 6) ** 2 * 8  # while building: H, G and the bordered LU
-    elif scene.is_elastic:  # the interior's float32 LU (value + index), its dense response to the corners, the corner tangent
+    elif scene.is_elastic:  # the interior's float32 LU (value + index), its response to the corners, the tangent
         from bemsweep.geometry.volume import volume_mesh
 
         vm = volume_mesh(body)
