@@ -122,11 +122,11 @@ def classify(paths, method, transient, steady_tolerance, no_store):
             write_dataset(ds, path)
     if rows:
         click.echo(f"{'file':<32} {'regime':<13} {'period':>8} {'theta_mean':>10} {'theta_amp':>9} "
-                   f"{'D_mean':>8} {'D_amp':>8} {'conf':>5}  reason")
+                   f"{'theta_min':>9} {'theta_max':>9} {'D_mean':>8} {'D_amp':>8} {'conf':>5}  reason")
     for f, c in rows:
         click.echo(f"{str(f):<32} {c.regime:<13} {c.period:8.4g} {c.inclination_mean:10.4g} "
-                   f"{c.inclination_amplitude:9.4g} {c.deformation_mean:8.4g} {c.deformation_amplitude:8.4g} "
-                   f"{c.confidence:5.2f}  {c.reason}")
+                   f"{c.inclination_amplitude:9.4g} {c.inclination_least:9.4g} {c.inclination_largest:9.4g} "
+                   f"{c.deformation_mean:8.4g} {c.deformation_amplitude:8.4g} {c.confidence:5.2f}  {c.reason}")
 
 
 def _phase(folder, **classifier_options):
