@@ -198,8 +198,7 @@ def run(config_file, out, jobs, scheduler, retry_failed, update, quiet, dry_run)
                        f"in {max(map(len, refinement), default=0)} rounds (one change per line assumed until "
                        "the grid is done)")
         for (level, elements, solid, wall, full), sec in est.seconds_per_point.items():
-            solid = (f", {solid.replace('linear ', 'linear, elastic order ')}{', full coupling' if full else ''}"
-                     if solid else ", rigid")
+            solid = f", {solid}{', full coupling' if full else ''}" if solid else ", rigid"
             click.echo(f"  level {level} {elements}{', wall' if wall else ''}{solid}: {sec:.1f} s per point")
         click.echo(f"estimated: {est.total_seconds / 60:.1f} min serial, {est.wall_seconds / 60:.1f} min on {jobs} jobs; "
                    f"memory per worker about {est.memory_bytes / 2**20:.0f} MiB")

@@ -35,7 +35,7 @@ def cost_class(scene):
     if scene.is_elastic:
         material = scene.particle.material
         if material == "linear":
-            solid = f"{material} {scene.mesh.elastic_order}"
+            solid = f"{material}, elastic order {scene.mesh.elastic_order}"
         else:
             solid = f"{material}{', incompressible' if scene.particle.poisson_ratio == 0.5 else ''}"
     return (scene.mesh.level, scene.mesh.elements, solid, scene.has_wall, scene.full_coupling)
