@@ -1,17 +1,22 @@
-"""Regime classification of a trajectory (``docs/theory.md`` section 5), as a registry.
+"""Regime classification of a trajectory (``docs/theory.md`` section 5).
 
-A classifier takes a trajectory dataset and options and returns a
-:class:`Classification`.  ``classify_regime`` picks one by name; register a new one with
-``@register_classifier("name")`` and the test-suite runs it on the reference cases.
+The orbit comes first (:func:`judge_orbit`): the body's symmetry axis, recorded in 3-D,
+either settles in the shear plane, along the vorticity (``rolling``), on a closed orbit
+off the plane (``kayaking``), or is still drifting between them (unclassified, with where
+it is and how fast it moves).  Only an axis settled in the shear plane is judged from the
+x-z section, by an in-plane classifier of a registry: ``classify_regime`` picks one by
+name; register a new one with ``@register_classifier("name")`` and the test-suite runs it
+on the reference cases.  The regimes themselves are ``bemsweep.regimes``.
 """
 
+import tomllib
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
 from bemsweep.errors import InputError
-
-REGIMES = ("unclassified", "tank_treading", "tumbling", "trembling")
+from bemsweep.regimes import NAMES as REGIMES
+from bemsweep.regimes import REGIMES as REGIME_ENTRIES
 #: below this Taylor deformation the shape is a sphere to round-off and its inclination noise
 SPHERE_DEFORMATION = 1e-9
 CLASSIFIERS = {}
@@ -42,10 +47,18 @@ class Classification:
     # its middle, not inclination_mean (a time mean), is the centre of a trembling oscillation
     inclination_least: float = np.nan
     inclination_largest: float = np.nan
+    # the 3-D orbit over the judged window: the symmetry axis's angle to the vorticity (degrees;
+    # 90 in the shear plane), the drift of its per-orbit means (degree gammadot, > 0 toward the
+    # plane) and when the axis settled (1/gammadot from the start; NaN: not settled or not recorded)
+    vorticity_angle_mean: float = np.nan
+    vorticity_angle_least: float = np.nan
+    vorticity_angle_largest: float = np.nan
+    axis_drift: float = np.nan
+    settle_time: float = np.nan
 
     @property
     def regime_code(self):
-        return REGIMES.index(self.regime)
+        return REGIME_ENTRIES[self.regime].code
 
     def as_dict(self):
         return asdict(self)
@@ -63,13 +76,19 @@ class ClassifierOptions:
     repeats: int = 2
     period_tolerance: float = 1e-2
     steady_span: float = 10.0
+    # the 3-D orbit: an axis within axis_tolerance (degrees) of the shear plane (or of the
+    # vorticity) for steady_span is settled there; an orbit between them whose mean angle
+    # moves slower than drift_tolerance (degree gammadot) is settled (kayaking)
+    axis_tolerance: float = 1.0
+    drift_tolerance: float = 1e-2
 
     def __post_init__(self):
         if not 0.0 <= self.transient < 1.0:
             raise InputError(f"classify.transient = {self.transient!r}: must be in [0, 1)")
         if isinstance(self.repeats, bool) or not isinstance(self.repeats, int) or self.repeats < 1:
             raise InputError(f"classify.repeats = {self.repeats!r}: must be an integer >= 1")
-        for key in ("steady_tolerance", "deformation_tolerance", "min_periods", "period_tolerance", "steady_span"):
+        for key in ("steady_tolerance", "deformation_tolerance", "min_periods", "period_tolerance", "steady_span",
+                    "axis_tolerance", "drift_tolerance"):
             if not getattr(self, key) > 0:
                 raise InputError(f"classify.{key} = {getattr(self, key)!r}: must be > 0")
 
@@ -185,24 +204,130 @@ def height_drift(ds, transient, period=np.nan):
     return float(np.polyfit(t[keep], z[keep], 1)[0]) if keep.sum() > 1 else np.nan
 
 
+#: what the classifier reads of a trajectory (the run-time decision builds these from its record)
+JUDGED = ("inclination", "taylor_deformation", "vorticity_angle")
+
+
 def classify_regime(ds, method="inclination", **options):
     """Classify a trajectory dataset; ``options`` are :class:`ClassifierOptions` fields."""
     if method not in CLASSIFIERS:
         raise InputError(f"classify.method = {method!r}: must be one of {', '.join(CLASSIFIERS)}")
     opts = ClassifierOptions(**options)
-    result = CLASSIFIERS[method](ds, opts)
+    result = judge_orbit(ds, opts, CLASSIFIERS[method])
     return replace(result, height_drift=height_drift(ds, opts.transient, result.period))
+
+
+def judged_start(ds, c, transient):
+    """Where the judged window of ``c`` begins: past the transient of the part of the run
+    after the orbit settled (the whole run where it started settled)."""
+    t = ds["time"].values
+    settled = t[0] + (c.settle_time if np.isfinite(c.settle_time) else 0.0)
+    return settled + transient * (t[-1] - settled)
 
 
 def decision(c, span, options=ClassifierOptions()):
     """Why the run so far decides its regime ("" while it does not), from its
     classification ``c`` and the length ``span`` (1/gammadot) of the run: the same
-    classification as at any later time, and the period measured to
-    ``options.period_tolerance`` (a steady state: held for ``options.steady_span``)."""
-    if c.regime == "tank_treading":
-        held = (1.0 - options.transient) * span / 2.0  # the late half of the judged window
-        return f"steady for {held:.3g}/gammadot" if held >= options.steady_span else ""
-    if c.regime in ("tumbling", "trembling") and c.period_spread <= options.period_tolerance:
-        what = "half turns" if c.regime == "tumbling" else "oscillations"
-        return f"{options.repeats} {what} agree to {c.period_spread:.1e}"
-    return ""
+    classification as at any later time (bemsweep.regimes: a period measured to
+    ``options.period_tolerance``, a steady state held for ``options.steady_span`` since
+    the orbit settled)."""
+    settled = span - (c.settle_time if np.isfinite(c.settle_time) else 0.0)
+    return REGIME_ENTRIES[c.regime].decide(c, settled, options)
+
+
+# ---- the 3-D orbit ------------------------------------------------------------------------
+
+def _started_in_plane(ds):
+    """Whether the record's scene starts with the axis in the shear plane (a record or a
+    dataset without a readable scene is taken to)."""
+    from bemsweep.scene import scene_from_dict
+
+    try:
+        return scene_from_dict(tomllib.loads(ds.attrs["scene"])).particle.starts_in_shear_plane
+    except (KeyError, TypeError, ValueError, InputError):
+        return True
+
+
+def _settled(t, near, span):
+    """The time from which every sample is ``near`` (a boolean per sample) to the end, if
+    that holds from the start or for at least ``span``; else None."""
+    if not near[-1]:
+        return None
+    off = np.flatnonzero(~near)
+    start = t[off[-1] + 1] if off.size else t[0]
+    return start if start == t[0] or t[-1] - start >= span else None
+
+
+def _orbit_period(t, alpha):
+    """The oscillation intervals of the axis's angle: between its upward crossings of its
+    mean (a level fixed in time: a periodic angle crosses it exactly once a period)."""
+    return np.diff(_upward_crossings(t, alpha - alpha.mean()))
+
+
+def _drift(t, alpha, period):
+    """d(angle)/dt of the per-orbit means (the mean over a whole orbit carries no phase),
+    the least-squares slope where fewer than two orbits fit."""
+    means, mids = period_means(t, alpha, period, t[0])
+    if len(means) >= 2:
+        return float(np.polyfit(mids, means, 1)[0])
+    return float(np.polyfit(t, alpha, 1)[0])
+
+
+def _angle_stats(alpha):
+    a = alpha[np.isfinite(alpha)]
+    if not a.size:
+        return {}
+    return dict(vorticity_angle_mean=float(a.mean()), vorticity_angle_least=float(a.min()),
+                vorticity_angle_largest=float(a.max()))
+
+
+def judge_orbit(ds, options, in_plane):
+    """The trajectory's regime from its 3-D orbit (module docstring); ``in_plane`` judges
+    the shear-plane section once the axis has settled in the plane."""
+    status = ds.attrs.get("status", "completed")
+    if status != "completed":
+        return _unclassified(f"run {status}: {ds.attrs.get('reason', '')}".strip())
+    if "vorticity_angle" not in ds:  # a record from before the axis was recorded
+        if not _started_in_plane(ds):
+            return _unclassified("started off the shear plane, recorded before the 3-D axis was: its x-z section "
+                                 "cannot tell its orbit (run it again)")
+        return in_plane(ds, options)
+    t = ds["time"].values
+    if len(t) < 20 or t[-1] <= 0:
+        return _unclassified(f"too short: {len(t)} samples")
+    # a round shape (NaN) has no axis to leave the plane
+    alpha = np.nan_to_num(ds["vorticity_angle"].values, nan=90.0)
+    tol = options.axis_tolerance
+    plane = _settled(t, alpha >= 90.0 - tol, options.steady_span)
+    if plane is not None:
+        keep = t >= plane
+        c = in_plane(ds.isel(time=keep), options)
+        window = t[keep] >= t[keep][0] + options.transient * (t[-1] - plane)
+        return replace(c, settle_time=float(plane - t[0]), axis_drift=float(np.polyfit(t[keep], alpha[keep], 1)[0]),
+                       **_angle_stats(alpha[keep][window]))
+    rolling = _settled(t, alpha <= tol, options.steady_span)
+    if rolling is not None:
+        keep = t >= rolling
+        theta, D = ds["inclination"].values[keep], ds["taylor_deformation"].values[keep]
+        return Classification("rolling", np.nan, np.nan, np.nan, float(np.mean(D)), float(np.ptp(D) / 2), np.nan, 1.0,
+                              f"the axis within {tol:g} degrees of the vorticity from t = {rolling:.4g}",
+                              settle_time=float(rolling - t[0]), axis_drift=float(np.polyfit(t[keep], alpha[keep], 1)[0]),
+                              **_angle_stats(alpha[keep]))
+    keep = t >= t[0] + options.transient * (t[-1] - t[0])
+    tw, aw, D = t[keep], alpha[keep], ds["taylor_deformation"].values[keep]
+    intervals = _orbit_period(tw, aw)
+    period = float(intervals.mean()) if len(intervals) else np.nan
+    drift = _drift(tw, aw, period)
+    stats = _angle_stats(aw)
+    where = (f"the axis {stats['vorticity_angle_least']:.3g}-{stats['vorticity_angle_largest']:.3g} degrees from "
+             "the vorticity")
+    orbit = dict(axis_drift=drift, **stats)
+    if abs(drift) > options.drift_tolerance:
+        toward = "the shear plane" if drift > 0 else "the vorticity"
+        return replace(_unclassified(f"the orbit has not settled: {where}, drifting toward {toward} at "
+                                     f"{abs(drift):.2g} degrees per 1/gammadot"), **orbit)
+    if len(intervals) < max(options.min_periods, 1):
+        return replace(_unclassified(f"too short: {len(intervals)} orbits of the axis observed ({where})"), **orbit)
+    return Classification("kayaking", period, np.nan, np.nan, float(D.mean()), float(np.ptp(D) / 2),
+                          float(len(intervals)), _regularity(intervals), where,
+                          period_spread=_spread(intervals, options.repeats), settle_time=0.0, **orbit)

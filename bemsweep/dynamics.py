@@ -36,36 +36,21 @@ from bemsweep.fluid import RecycledLU, RigidBodySolver, shear_flow
 from bemsweep.observables import Record, Step, record
 from bemsweep.solids import solid_model
 from bemsweep.stops import GUARDS, RegimeWatch, StepFailure, strain_note
-from bemsweep.geometry import ellipsoid_mesh, inclination_rotation, spheroid_semi_axes
-from bemsweep.geometry.metrics import gap_element_size, taylor_deformation
+from bemsweep.geometry import ellipsoid_mesh, rotation_matrix, spheroid_semi_axes
+from bemsweep.geometry.metrics import axis_rank, gap_element_size, principal_axis, second_moment, taylor_deformation
 from bemsweep.function_space import element_type
 from bemsweep.timesteppers import ROS2_GAMMA, SCHEMES
 
-def rotation_matrix(rotvec):
-    """Rodrigues: rotation by |w| about w/|w| (radians)."""
-    w = np.asarray(rotvec, float)
-    a = np.linalg.norm(w)
-    if a < 1e-300:
-        return np.eye(3)
-    k = w / a
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * (K @ K)
-
-
-def initial_rotation(orientation):
-    """A number: inclination (deg) of the body x axis in the shear plane; a 3-vector: a
-    rotation vector in degrees (any 3-D orientation)."""
-    if isinstance(orientation, (tuple, list, np.ndarray)):
-        return rotation_matrix(np.radians(orientation))
-    return inclination_rotation(orientation)
+def reference_semi_axes(particle):
+    """The reference body's semi-axes along body x, y, z (a spheroid's symmetry axis is x)."""
+    p = particle
+    return np.asarray(p.semi_axes, float) if p.shape == "ellipsoid" else spheroid_semi_axes(p.shape, p.aspect_ratio)
 
 
 def reference_body(scene):
     """Reference (undeformed) mesh in the body frame, centroid at the origin."""
-    p = scene.particle
     curved, _ = element_type(scene.mesh.elements)
-    axes = p.semi_axes if p.shape == "ellipsoid" else spheroid_semi_axes(p.shape, p.aspect_ratio)
-    mesh = ellipsoid_mesh(axes, scene.mesh.level, curved)
+    mesh = ellipsoid_mesh(reference_semi_axes(scene.particle), scene.mesh.level, curved)
     return mesh.transformed(translation=-mesh.centroid)
 
 
@@ -120,6 +105,11 @@ class ParticleModel:
         self.shape_contraction = 0.0
         # an earlier step's fluid LU preconditions the next solves (one per system kind)
         self.fluid_lu = RecycledLU()
+        axes = reference_semi_axes(scene.particle)
+        self.axis_rank = axis_rank(axes)  # the principal axis recorded as the body's (symmetry) axis
+        # a rigid spheroid's symmetry axis over its other: the ratio in Jeffery's orbit constant
+        spheroid = scene.particle.shape in ("prolate", "oblate")
+        self.jeffery_ratio = float(axes[0] / axes[1]) if spheroid and self.ca == 0.0 else None
 
     # ------------------------------------------------------------ pieces built once
     @cached_property
@@ -143,7 +133,7 @@ class ParticleModel:
 
     def initial_state(self):
         height = self.scene.wall.height if self.scene.wall.height is not None else 0.0
-        state = State(0.0, np.array([0.0, 0.0, height]), initial_rotation(self.scene.particle.orientation),
+        state = State(0.0, np.array([0.0, 0.0, height]), self.scene.particle.initial_rotation(),
                       np.zeros_like(self.body.nodes))
         if self.wall:
             mesh = self.surface(state)
@@ -407,6 +397,13 @@ def _smaller_ca(model, contraction):
     return f"; flow.capillary_number < {_distinct(model.ca * limit / contraction, model.ca)} would contract"
 
 
+def _continued(previous, axis, body_x):
+    """``axis`` (either sense) in the sense of the previous axis, or of the body x axis
+    at the first step or after a round shape (a NaN axis)."""
+    ref = previous if previous is not None and np.all(np.isfinite(previous)) else body_x
+    return -axis if axis @ ref < 0.0 else axis
+
+
 def _unwrap(previous, angle, period):
     """The representative of ``angle`` (mod period) nearest ``previous``."""
     if previous is None:
@@ -429,6 +426,7 @@ def simulate(scene, progress=None, save_shapes=0):
     status, reason = "completed", ""
     theta_prev = None
     mat_prev = None
+    axis = None
     contraction = np.nan
     imbalance = 0.0
     shape_iterations = 0
@@ -450,12 +448,14 @@ def simulate(scene, progress=None, save_shapes=0):
             status, reason = "failed", f"t = {state.time:.4g}: {exc}{strain_note(model, rec)}"
             break
         # unwrap every step, so that sparse records cannot miss a half turn
-        D, theta = taylor_deformation(mesh)
+        moment = second_moment(mesh)
+        D, theta = taylor_deformation(mesh, moment)
         theta_prev = _unwrap(theta_prev, theta, 180.0)
+        axis = _continued(axis, principal_axis(moment, model.axis_rank), state.rotation[:, 0])
         mat_prev = _unwrap(mat_prev, np.degrees(np.arctan2(state.rotation[2, 0], state.rotation[0, 0])), 360.0)
         if k % ts.record_every == 0:
             record(rec, Step(model, state, rates, mesh, mesh.volume, theta_prev, D, mat_prev, gap, contraction, imbalance,
-                             shape_iterations))
+                             shape_iterations, axis))
             if save_shapes and (k // ts.record_every) % save_shapes == 0:
                 shapes.append((state.time, mesh.nodes.copy()))
         if progress is not None:

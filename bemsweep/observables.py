@@ -13,8 +13,9 @@ from typing import Callable
 
 import numpy as np
 
-from bemsweep.classify import period_means
-from bemsweep.geometry.metrics import max_edge_strain
+from bemsweep.classify import judged_start, period_means
+from bemsweep.regimes import REGIMES
+from bemsweep.geometry.metrics import jeffery_orbit_constant, max_edge_strain, vorticity_angle
 
 #: the coordinates of the dimensions an observable may have past time
 DIMENSIONS = {"component": ("x", "y", "z"), "component_2": ("x", "y", "z")}
@@ -36,6 +37,7 @@ class Step:
     contraction: float
     imbalance: float
     shape_iterations: int
+    axis: np.ndarray  # the body's symmetry axis, lab frame, unit (NaN: a round shape)
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,16 @@ OBSERVABLES = {o.name: o for o in (
                lambda s: s.inclination),
     Observable("taylor_deformation", (), "1", "Taylor deformation (L - B) / (L + B) in the shear plane",
                lambda s: s.deformation),
+    Observable("symmetry_axis", ("component",), "1",
+               "body axis in the lab frame: the principal axis of the shape's second moment that is the reference "
+               "body's x axis (a prolate's long, an oblate's short axis), unit, its sense continued along the run; "
+               "NaN while the shape is round", lambda s: s.axis),
+    Observable("vorticity_angle", (), "degree", "angle between the symmetry axis and the vorticity y (0: along "
+                                                "it, rolling; 90: in the shear plane)",
+               lambda s: vorticity_angle(s.axis)),
+    Observable("orbit_constant", (), "1", "Jeffery's orbit constant C of the symmetry axis, a rigid spheroid's "
+                                          "(0: log-rolling, inf: in the shear plane; NaN for other bodies)",
+               lambda s: jeffery_orbit_constant(s.axis, s.model.jeffery_ratio) if s.model.jeffery_ratio else np.nan),
     Observable("volume", (), "a3", "particle volume", lambda s: s.volume),
     Observable("material_angle", (), "degree", "material rotation: body x axis in the x-z plane, unwrapped",
                lambda s: s.material_angle),
@@ -143,8 +155,8 @@ def reduce_field(f, ds, classification, transient):
     y = f.series(ds)
     if f.reduce == "max":
         return float(np.max(y)), np.nan
-    start = t[0] + transient * (t[-1] - t[0])
-    if classification.regime == "tank_treading":
+    start = judged_start(ds, classification, transient)
+    if REGIMES[classification.regime].steady:
         late = y[t >= 0.5 * (start + t[-1])]
         return float(late.mean()), float(np.ptp(late) / 2)
     means, _ = period_means(t, y, classification.period, start)

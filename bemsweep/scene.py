@@ -12,13 +12,18 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from bemsweep.errors import InputError
 from bemsweep.function_space import ELEMENT_TYPES
+from bemsweep.geometry.shapes import orientation_rotation, rotation_matrix
 from bemsweep.solids import MATERIALS, SPLIT_MATERIALS
 
 SHAPES = ("sphere", "prolate", "oblate", "ellipsoid")
 #: the thinnest body (minor over major axis) a scene may ask for
 MIN_ASPECT_RATIO = 1e-3
+#: an axis with a y component below this starts in the shear plane (round-off of the rotation)
+IN_PLANE = 1e-9
 #: the most time steps (time.t_end / time.dt) one run may take
 MAX_STEPS = 10**7
 
@@ -66,8 +71,30 @@ class Particle:
     semi_axes: tuple = (1.0, 1.0, 1.0)
     poisson_ratio: float = 0.3
     material: str = "linear"  # the solid model (bemsweep.solids): "linear" (the paper's) or "neo_hookean"
-    orientation: float | tuple = 0.0  # inclination (deg) in the shear plane, or a 3-D rotation vector (deg)
+    # the symmetry axis (body x): inclined by orientation (deg) in the shear plane from +x toward +z,
+    # then turned by tilt (deg) out of it toward +y, the vorticity; or orientation a rotation vector
+    # (deg: its length the angle, right-handed about its direction) of the body frame, for any 3-D start
+    orientation: float | tuple = 0.0
+    tilt: float = 0.0
     strain_limit: float = 0.1  # beyond this edge strain the run carries a small-strain warning
+
+    def initial_rotation(self):
+        """The body-to-lab rotation at t = 0."""
+        if isinstance(self.orientation, tuple):
+            return rotation_matrix(np.radians(self.orientation))
+        return orientation_rotation(self.orientation, self.tilt)
+
+    @property
+    def starts_in_shear_plane(self):
+        """Whether the body starts mirror-symmetric about the shear plane with its axis in
+        it (a spheroid's symmetry axis in the x-z plane; a triaxial body's y axis along y),
+        where the x-z section alone tells its orbit."""
+        R = self.initial_rotation()
+        if self.shape == "sphere":
+            return True
+        if self.shape == "ellipsoid":
+            return abs(abs(R[1, 1]) - 1.0) < IN_PLANE
+        return abs(R[1, 0]) < IN_PLANE
 
     def check(self):
         _choice("particle.shape", self.shape, SHAPES)
@@ -96,6 +123,10 @@ class Particle:
                 _number("particle.orientation", v, -360.0, 360.0)
         else:
             _number("particle.orientation", self.orientation, -360.0, 360.0)
+        _number("particle.tilt", self.tilt, -90.0, 90.0)
+        if self.tilt != 0.0 and isinstance(self.orientation, tuple):
+            raise InputError(f"particle.tilt = {self.tilt!r}: only with a number particle.orientation (a rotation "
+                             "vector sets the whole 3-D orientation): must be 0 here")
 
 
 @dataclass(frozen=True)
@@ -198,7 +229,7 @@ SHAPE_UPDATE_KEYS = ("fixed_point_iterations", "fixed_point_tolerance", "contrac
 #: scene keys added after point ids were first stored -> the value that gives the results
 #: from before the key existed: a point at that value keeps the id it had then (a new key
 #: goes here; never change an entry)
-KEYS_ADDED_LATER = {"time.stop_when_decided": False, "particle.material": "linear"}
+KEYS_ADDED_LATER = {"time.stop_when_decided": False, "particle.material": "linear", "particle.tilt": 0.0}
 
 
 @dataclass(frozen=True)
@@ -270,7 +301,7 @@ class Scene:
             del t["t_end"]
         p = d["particle"]
         if self.particle.shape == "sphere":
-            p.pop("aspect_ratio"), p.pop("semi_axes"), p.pop("orientation")
+            p.pop("aspect_ratio"), p.pop("semi_axes"), p.pop("orientation"), p.pop("tilt", None)
         elif self.particle.shape == "ellipsoid":
             p.pop("aspect_ratio")
         else:

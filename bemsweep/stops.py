@@ -13,7 +13,7 @@ warning (``bemsweep.trajectory``).
 import numpy as np
 import xarray as xr
 
-from bemsweep.classify import classify_regime, decision
+from bemsweep.classify import JUDGED, classify_regime, decision
 
 #: with the deformation velocity, time.dt may use this fraction of the stable step at t = 0
 STABLE_FRACTION = 0.9
@@ -80,8 +80,7 @@ class RegimeWatch:
         if k == 0 or k % self.every or len(rec.time) < 2:
             return ""
         t = np.array(rec.time)
-        so_far = xr.Dataset({"inclination": ("time", np.array(rec.inclination)),
-                             "taylor_deformation": ("time", np.array(rec.taylor_deformation))}, coords={"time": t})
+        so_far = xr.Dataset({name: ("time", np.array(getattr(rec, name))) for name in JUDGED}, coords={"time": t})
         return decision(classify_regime(so_far), t[-1] - t[0])
 
 

@@ -24,10 +24,11 @@ def equivalent_ellipsoid(mesh):
     return np.sqrt(5.0 * lam[order] / mesh.volume), vec[:, order]
 
 
-def shear_plane_axes(mesh):
+def shear_plane_axes(mesh, moment=None):
     """(L, B, theta_deg): largest and smallest semi-axis of the equivalent ellipsoid's
-    section in the x-z plane, and the inclination of L from +x toward +z in (-90, 90]."""
-    J = second_moment(mesh)[np.ix_([0, 2], [0, 2])]
+    section in the x-z plane, and the inclination of L from +x toward +z in (-90, 90]
+    (``moment``: the mesh's second moment, if already computed)."""
+    J = (second_moment(mesh) if moment is None else moment)[np.ix_([0, 2], [0, 2])]
     lam, vec = np.linalg.eigh(J)
     # equivalent-ellipsoid scaling of the in-plane moments
     L, B = np.sqrt(5.0 * lam[::-1] / mesh.volume)
@@ -40,10 +41,50 @@ def shear_plane_axes(mesh):
     return L, B, theta
 
 
-def taylor_deformation(mesh):
+def taylor_deformation(mesh, moment=None):
     """D = (L - B) / (L + B) in the shear plane, and the inclination (degrees)."""
-    L, B, theta = shear_plane_axes(mesh)
+    L, B, theta = shear_plane_axes(mesh, moment)
     return (L - B) / (L + B), theta
+
+
+#: principal moments that agree to this (relative) leave their axes undefined: round to round-off
+ROUND_MOMENTS = 1e-9
+
+
+def axis_rank(semi_axes):
+    """Where the body x axis (a spheroid's symmetry axis) ranks among the principal axes,
+    largest first: 0 for a prolate (and a sphere: a deformed sphere's longest axis), 2
+    for an oblate (its short axis), its place for a triaxial body."""
+    a = np.asarray(semi_axes, dtype=float)
+    return int(np.sum(a > a[0] * (1.0 + 1e-12)))
+
+
+def principal_axis(moment, rank):
+    """The unit principal axis of the second moment ``moment`` of the given ``rank``
+    (0: the largest moment), or NaN where its moment is not distinct from a neighbour's
+    to ROUND_MOMENTS (a round body has no axis).  Its sign is arbitrary."""
+    lam, vec = np.linalg.eigh(moment)
+    lam, vec = lam[::-1], vec[:, ::-1]
+    gaps = [abs(lam[rank] - lam[k]) for k in (rank - 1, rank + 1) if 0 <= k < 3]
+    if min(gaps) <= ROUND_MOMENTS * abs(lam[0]):
+        return np.full(3, np.nan)
+    return vec[:, rank]
+
+
+def vorticity_angle(axis):
+    """Angle (degrees, 0 to 90) between an axis (either sense) and the vorticity y."""
+    return float(np.degrees(np.arccos(min(abs(axis[1]) / np.linalg.norm(axis), 1.0))))
+
+
+def jeffery_orbit_constant(axis, axis_ratio):
+    """Jeffery's orbit constant C of a spheroid's symmetry axis p (Jeffery 1922):
+    tan(theta_p) = C r_e / (r_e^2 cos^2 phi + sin^2 phi)^(1/2), theta_p from the vorticity y,
+    phi from the gradient z in the flow-gradient plane, so C = (r_e^2 p_z^2 + p_x^2)^(1/2) /
+    (r_e |p_y|); ``axis_ratio`` r_e = symmetry semi-axis / the other.  0: along the
+    vorticity (log-rolling, spinning), inf: in the shear plane."""
+    px, py, pz = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    with np.errstate(divide="ignore"):
+        return float(np.hypot(axis_ratio * pz, px) / (axis_ratio * abs(py)))
 
 
 def max_edge_strain(reference, displacement):

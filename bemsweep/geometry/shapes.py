@@ -136,6 +136,30 @@ def inclination_rotation(theta_deg):
     return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
 
 
+def rotation_matrix(rotvec):
+    """Rodrigues: rotation by |w| about w/|w| (radians)."""
+    w = np.asarray(rotvec, float)
+    a = np.linalg.norm(w)
+    if a < 1e-300:
+        return np.eye(3)
+    k = w / a
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * (K @ K)
+
+
+def orientation_rotation(inclination_deg, tilt_deg=0.0):
+    """Rotation taking the body x axis (a spheroid's symmetry axis) to
+    ``(cos t cos b, sin b, sin t cos b)``: inclined by ``t`` in the shear plane from +x
+    toward +z, then turned by ``b`` out of the plane toward +y (the vorticity) about the
+    in-plane normal ``(-sin t, 0, cos t)``, which stays body z.  b = 90 puts it along +y."""
+    R = inclination_rotation(inclination_deg)
+    b = np.deg2rad(tilt_deg)
+    p, y = R[:, 0].copy(), R[:, 1].copy()
+    R[:, 0] = np.cos(b) * p + np.sin(b) * y
+    R[:, 1] = np.cos(b) * y - np.sin(b) * p
+    return R
+
+
 def place(mesh, rotation=np.eye(3), height=0.0):
     """Rotate a body-frame mesh about its centroid and put the centroid at ``(0, 0, height)``."""
     body = mesh.transformed(translation=-mesh.centroid)

@@ -29,6 +29,9 @@ MODEL_REVISION = 4
 #: split 1 (ab2's extrapolation sized by the contraction, the fixed point past
 #: time.contraction_limit); full coupling 2 (the corner-traction state at linear density)
 MODEL_REVISIONS = {"split": 1, "full_coupling": 2}
+#: in the identity of points that start off the shear plane only: 1 from when their 3-D axis
+#: is recorded and judged (their earlier records, judged from the x-z section, are not reused)
+ORBIT_REVISION = 1
 #: the regimes a transition separates unless ``[sweep.transition] regimes`` says otherwise
 DEFAULT_REGIMES = ("tumbling", "trembling")
 
@@ -133,6 +136,8 @@ def revisions(scene):
     family = model_family(scene)
     if family in MODEL_REVISIONS:
         out[f"{family}_revision"] = MODEL_REVISIONS[family]
+    if not scene.particle.starts_in_shear_plane:
+        out["orbit_revision"] = ORBIT_REVISION
     return out
 
 
