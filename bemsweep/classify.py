@@ -264,13 +264,17 @@ def _orbit_period(t, alpha):
     return np.diff(_upward_crossings(t, alpha - alpha.mean()))
 
 
-def _drift(t, alpha, period):
-    """d(angle)/dt of the per-orbit means (the mean over a whole orbit carries no phase),
-    the least-squares slope where fewer than two orbits fit."""
-    means, mids = period_means(t, alpha, period, t[0])
-    if len(means) >= 2:
-        return float(np.polyfit(mids, means, 1)[0])
-    return float(np.polyfit(t, alpha, 1)[0])
+def _drift(t, alpha, intervals):
+    """d(angle)/dt of the per-orbit means (the mean over a whole orbit carries no phase);
+    the least-squares slope of an angle that does not oscillate; NaN where it oscillates
+    but fewer than two orbits fit (a slope through part of an orbit is its phase)."""
+    y = alpha - alpha.mean()
+    if np.count_nonzero(np.sign(y[1:]) != np.sign(y[:-1])) <= 1:  # through its mean once at most: a trend
+        return float(np.polyfit(t, alpha, 1)[0])
+    if not len(intervals):
+        return np.nan
+    means, mids = period_means(t, alpha, float(np.mean(intervals)), t[0])
+    return float(np.polyfit(mids, means, 1)[0]) if len(means) >= 2 else np.nan
 
 
 def _angle_stats(alpha):
@@ -316,8 +320,7 @@ def judge_orbit(ds, options, in_plane):
     keep = t >= t[0] + options.transient * (t[-1] - t[0])
     tw, aw, D = t[keep], alpha[keep], ds["taylor_deformation"].values[keep]
     intervals = _orbit_period(tw, aw)
-    period = float(intervals.mean()) if len(intervals) else np.nan
-    drift = _drift(tw, aw, period)
+    drift = _drift(tw, aw, intervals)
     stats = _angle_stats(aw)
     where = (f"the axis {stats['vorticity_angle_least']:.3g}-{stats['vorticity_angle_largest']:.3g} degrees from "
              "the vorticity")
@@ -326,8 +329,10 @@ def judge_orbit(ds, options, in_plane):
         toward = "the shear plane" if drift > 0 else "the vorticity"
         return replace(_unclassified(f"the orbit has not settled: {where}, drifting toward {toward} at "
                                      f"{abs(drift):.2g} degrees per 1/gammadot"), **orbit)
-    if len(intervals) < max(options.min_periods, 1):
-        return replace(_unclassified(f"too short: {len(intervals)} orbits of the axis observed ({where})"), **orbit)
+    if not np.isfinite(drift) or len(intervals) < max(options.min_periods, 1):
+        return replace(_unclassified(f"too short: {len(intervals)} orbits of the axis observed, two tell its drift "
+                                     f"({where})"), **orbit)
+    period = float(intervals.mean())
     return Classification("kayaking", period, np.nan, np.nan, float(D.mean()), float(np.ptp(D) / 2),
                           float(len(intervals)), _regularity(intervals), where,
                           period_spread=_spread(intervals, options.repeats), settle_time=0.0, **orbit)

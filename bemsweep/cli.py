@@ -122,11 +122,18 @@ def classify(paths, method, transient, steady_tolerance, no_store):
             write_dataset(ds, path)
     if rows:
         click.echo(f"{'file':<32} {'regime':<13} {'period':>8} {'theta_mean':>10} {'theta_amp':>9} "
-                   f"{'theta_min':>9} {'theta_max':>9} {'D_mean':>8} {'D_amp':>8} {'conf':>5}  reason")
+                   f"{'theta_min':>9} {'theta_max':>9} {'D_mean':>8} {'D_amp':>8} {'conf':>5} "
+                   f"{'axis_to_y':>11} {'drift':>9} {'settled':>7}  reason")
     for f, c in rows:
+        axis = f"{c.vorticity_angle_least:.3g}-{c.vorticity_angle_largest:.3g}"
         click.echo(f"{str(f):<32} {c.regime:<13} {c.period:8.4g} {c.inclination_mean:10.4g} "
                    f"{c.inclination_amplitude:9.4g} {c.inclination_least:9.4g} {c.inclination_largest:9.4g} "
-                   f"{c.deformation_mean:8.4g} {c.deformation_amplitude:8.4g} {c.confidence:5.2f}  {c.reason}")
+                   f"{c.deformation_mean:8.4g} {c.deformation_amplitude:8.4g} {c.confidence:5.2f} "
+                   f"{axis:>11} {c.axis_drift:9.2g} {c.settle_time:7.4g}  {c.reason}")
+    if rows:
+        click.echo("units: period and settled (the time the axis took to settle into its orbit) in 1/gammadot; "
+                   "theta (the x-z section's inclination) and axis_to_y (the symmetry axis's angle to the "
+                   "vorticity, 90 in the shear plane) in degrees; drift (of axis_to_y) in degrees per 1/gammadot")
 
 
 def _phase(folder, **classifier_options):

@@ -72,7 +72,8 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq, least_squares
 from scipy.special import elliprd
 
-from bemsweep.geometry.shapes import inclination_rotation, spheroid_semi_axes
+from bemsweep.geometry.metrics import axis_rank, principal_axis, vorticity_angle
+from bemsweep.geometry.shapes import orientation_rotation, spheroid_semi_axes
 
 #: velocity gradient of u = z e_x (unit shear rate)
 SHEAR = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
@@ -219,6 +220,9 @@ class EllipsoidTrajectory:
     semi_axes: np.ndarray    # (n, 3) current semi-axes, descending
     inclination: np.ndarray  # (n,) radians, unwrapped; NaN while the shear-plane section is round
     deformation: np.ndarray  # (n,) Taylor D in the shear plane
+    # (n,) degrees: the symmetry axis's angle to the vorticity, the axis as the BEM records it
+    # (bemsweep.geometry.metrics.principal_axis of M ranked as body x is in the reference)
+    vorticity_angle: np.ndarray
 
 
 def _equations(reference_axes, capillary_number, velocity_gradient):
@@ -236,9 +240,9 @@ def _equations(reference_axes, capillary_number, velocity_gradient):
 
 
 def _solve(reference_axes, capillary_number, t_end, orientation, n_out, rtol, atol, method,
-           velocity_gradient, F0, events=None):
+           velocity_gradient, F0, events=None, tilt=0.0):
     A0, rhs = _equations(reference_axes, capillary_number, velocity_gradient)
-    F_start = inclination_rotation(orientation) if F0 is None else np.asarray(F0, dtype=float)
+    F_start = orientation_rotation(orientation, tilt) if F0 is None else np.asarray(F0, dtype=float)
     n = n_out if n_out is not None else int(max(200, 40 * t_end)) + 1
     sol = solve_ivp(rhs, (0.0, t_end), F_start.ravel(), method=method, t_eval=np.linspace(0.0, t_end, n),
                     rtol=rtol, atol=atol, events=events)
@@ -248,20 +252,22 @@ def _solve(reference_axes, capillary_number, t_end, orientation, n_out, rtol, at
     M = F @ A0 @ np.swapaxes(F, 1, 2)
     semi = np.sqrt(np.linalg.eigvalsh(M))[:, ::-1]
     D, theta = np.array([shear_plane_section(m) for m in M]).T
-    return EllipsoidTrajectory(sol.t, F, semi, unwrap_inclination(theta, D), D), sol, A0, rhs
+    rank = axis_rank(reference_axes)
+    alpha = np.array([vorticity_angle(principal_axis(m, rank)) for m in M])
+    return EllipsoidTrajectory(sol.t, F, semi, unwrap_inclination(theta, D), D, alpha), sol, A0, rhs
 
 
 def ellipsoid_trajectory(reference_axes, capillary_number, t_end, orientation=0.0, n_out=None,
-                         rtol=1e-10, atol=1e-12, method="LSODA", velocity_gradient=SHEAR, F0=None):
+                         rtol=1e-10, atol=1e-12, method="LSODA", velocity_gradient=SHEAR, F0=None, tilt=0.0):
     """Integrate dF/dt = L F from the stress-free body rotated by
-    ``bemsweep.geometry.inclination_rotation(orientation)`` (degrees; body x toward +z), or
-    from ``F0``, sampled at ``n_out`` (default 40 per unit time) equal steps.  LSODA by
+    ``bemsweep.geometry.orientation_rotation(orientation, tilt)`` (degrees; body x toward +z,
+    then toward +y: the scene's particle.orientation and particle.tilt), or from ``F0``, sampled at ``n_out`` (default 40 per unit time) equal steps.  LSODA by
     default: it switches to BDF where the elastic relaxation (rate 2/(3 Ca)) is stiff and
     needed ~10x fewer evaluations than Radau at rtol 1e-10.  The sampled inclination is
     unwrapped between samples, so a section that passes nearly round between two samples
     can lose or gain a half turn there: ``spheroid_orbit`` counts turns by root finding."""
     return _solve(reference_axes, capillary_number, t_end, orientation, n_out, rtol, atol, method,
-                  velocity_gradient, F0)[0]
+                  velocity_gradient, F0, tilt=tilt)[0]
 
 
 def _sphere_rate(b, capillary_number):

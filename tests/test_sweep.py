@@ -180,8 +180,9 @@ def test_phase_dataset_conventions_and_reclassification(tmp_path):
     assert cli("run", cfg, "--out", out, "-q").returncode == 0
     ph = xr.open_dataset(out / "phase.nc")
     assert ph.regime.dtype == np.int8
-    assert ph.regime.attrs["flag_meanings"] == "unclassified tank_treading tumbling trembling"
-    assert list(ph.regime.attrs["flag_values"]) == [0, 1, 2, 3]
+    # codes only grow: the first four keep the meaning stored sweeps gave them
+    assert ph.regime.attrs["flag_meanings"] == "unclassified tank_treading tumbling trembling kayaking rolling"
+    assert list(ph.regime.attrs["flag_values"]) == [0, 1, 2, 3, 4, 5]
     assert ph.aspect_ratio.attrs["sweep_key"] == "particle.aspect_ratio" and ph.orientation.attrs["units"] == "degree"
     for name in ("period", "inclination_mean", "inclination_amplitude", "deformation_mean", "deformation_amplitude"):
         assert ph[name].attrs["units"] and ph[name].attrs["long_name"]

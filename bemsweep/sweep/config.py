@@ -46,6 +46,12 @@ class Axis:
         """The output dimension: the last part of the key."""
         return self.key.rsplit(".", 1)[-1]
 
+    @property
+    def vector(self):
+        """Whether the values are vectors (particle.orientation as rotation vectors): phase.nc
+        indexes them and stores them beside (``<name>_value``)."""
+        return any(isinstance(v, (list, tuple)) for v in self.values)
+
 
 @dataclass(frozen=True)
 class TransitionSpec:

@@ -5,8 +5,8 @@ import datetime as _dt
 import numpy as np
 import xarray as xr
 
-from bemsweep.classify import REGIMES
 from bemsweep.observables import PHASE_FIELDS
+from bemsweep.regimes import flag_attrs
 from bemsweep.sweep.config import TransitionSpec, point_id
 from bemsweep.sweep.strategy import Bisection, Results
 from bemsweep.trajectory import toml_dumps, provenance
@@ -14,7 +14,7 @@ from bemsweep.trajectory import toml_dumps, provenance
 #: the phase dataset's status codes: "missing" (no record yet), then a record's status
 STATUS = ("missing", "completed", "failed", "error")
 AXIS_UNITS = {"capillary_number": "1", "aspect_ratio": "1", "height": "a", "poisson_ratio": "1",
-              "orientation": "degree", "level": "1", "dt": "1/gammadot", "t_end": "1/gammadot", "t_max": "1/gammadot"}
+              "orientation": "degree", "tilt": "degree", "level": "1", "dt": "1/gammadot", "t_end": "1/gammadot", "t_max": "1/gammadot"}
 FIELDS = {
     "period": ("1/gammadot", "time for theta and D to repeat (a tumble: 180 degrees)"),
     "inclination_mean": ("degree", "mean inclination after the transient"),
@@ -24,6 +24,15 @@ FIELDS = {
     "deformation_mean": ("1", "mean Taylor deformation after the transient"),
     "deformation_amplitude": ("1", "half the peak-to-peak Taylor deformation range"),
     "height_drift": ("gammadot a", "mean vertical centroid velocity after the transient"),
+    "vorticity_angle_mean": ("degree", "mean angle of the symmetry axis to the vorticity over the judged window "
+                                       "(90: in the shear plane)"),
+    "vorticity_angle_least": ("degree", "least angle of the symmetry axis to the vorticity over the judged window"),
+    "vorticity_angle_largest": ("degree", "largest angle of the symmetry axis to the vorticity over the judged "
+                                          "window"),
+    "axis_drift": ("degree gammadot", "drift of the axis's per-orbit mean angle to the vorticity (> 0: toward the "
+                                      "shear plane)"),
+    "settle_time": ("1/gammadot", "time the axis took to settle into its orbit (0: settled from the start; NaN: "
+                                  "not settled)"),
 }
 
 
@@ -52,6 +61,7 @@ def build_phase(config, store, **classifier_options):
         "status": (dims, status, STATUS_ATTRS),
         "reason": (dims, reasons.astype(str), {"long_name": "why a point is unclassified, failed or an error"}),
         **{k: (dims, v, VALUE_ATTRS[k]) for k, v in values.items()},
+        **_vector_values(config.axes),
     }
     ds = xr.Dataset(data, coords=coords)
     spec = config.transition or _grid_transition(config)
@@ -88,8 +98,7 @@ def _value_attrs():
 VALUE_ATTRS = _value_attrs()
 
 
-REGIME_ATTRS = {"long_name": "flow regime", "units": "1", "flag_values": np.arange(len(REGIMES), dtype=np.int8),
-                "flag_meanings": " ".join(REGIMES)}
+REGIME_ATTRS = flag_attrs()
 STATUS_ATTRS = {"long_name": "run status", "units": "1", "flag_values": np.arange(len(STATUS), dtype=np.int8),
                 "flag_meanings": " ".join(STATUS)}
 
@@ -114,7 +123,23 @@ def _axis_attrs(axis):
 
 
 def _axis_coord(axis, values):
+    """The coordinate of a sweep axis: its values, or for vectors their index into the axis
+    (the vectors are ``<name>_value``, :func:`_vector_values`)."""
+    if axis.vector:
+        return (axis.name, np.arange(len(values)), {"long_name": f"index into the {axis.key} values",
+                                                    "sweep_key": axis.key, "units": "1"})
     return (axis.name, np.array(values), _axis_attrs(axis))
+
+
+def _vector_values(axes):
+    """``<name>_value`` for every vector axis: its vectors by index (component last)."""
+    out = {}
+    for a in axes:
+        if a.vector:
+            values = np.array(a.values, dtype=float)
+            out[f"{a.name}_value"] = ((a.name, f"{a.name}_component"), values,
+                                      {**_axis_attrs(a), "long_name": f"{a.key} at each index"})
+    return out
 
 
 def _grid_transition(config):
@@ -165,8 +190,10 @@ def _refinement(config, spec, brackets, results):
             rows.append((b.index, value, pid, _point(results, pid)))
     n = len(rows)
     others = [a for a in config.axes if a.key != spec.axis]
-    data = {a.name: ("points", np.array([a.values[idx[i]] for idx, *_ in rows]) if n else np.array([], float),
-                     _axis_attrs(a)) for i, a in enumerate(others)}
+    data = {}
+    for i, a in enumerate(others):
+        _, values, attrs = _axis_coord(a, a.values)
+        data[a.name] = ("points", values[np.array([idx[i] for idx, *_ in rows], dtype=int)], attrs)
     axis = next(a for a in config.axes if a.key == spec.axis)
     data[axis.name] = ("points", np.array([v for _, v, *_ in rows], dtype=float), _axis_attrs(axis))
     data["point_id"] = ("points", np.array([pid for _, _, pid, _ in rows], dtype=str),
