@@ -11,12 +11,12 @@ import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
-from bemsweep.classify import REGIMES  # noqa: E402
 from bemsweep.errors import EnvironmentFault, InputError, os_faults  # noqa: E402
+from bemsweep.regimes import NAMES as REGIMES  # noqa: E402
+from bemsweep.regimes import REGISTRY  # noqa: E402
 
-# a warm grey for unclassified: anti-aliased black text makes neutral greys, not this one
-COLOURS = {"unclassified": "#a6937c", "tank_treading": "#4daf4a", "tumbling": "#377eb8", "trembling": "#e41a1c"}
-MARKERS = {"unclassified": "X", "tank_treading": "o", "tumbling": "s", "trembling": "^"}
+COLOURS = {r.name: r.colour for r in REGISTRY}
+MARKERS = {r.name: r.marker for r in REGISTRY}
 BACKGROUND_ALPHA = 0.25  # the filled cells only hint at the regions; the markers are the data
 LINESTYLES = ("-", "--", ":", "-.")
 LABELS = {"aspect_ratio": "aspect ratio r = minor/major axis",
@@ -392,16 +392,60 @@ def plot_trajectory(ds, out):
     return _save(fig, out)
 
 
+def _has_axis(ds):
+    """Whether the record has the body's 3-D axis (records from before it do not)."""
+    return "symmetry_axis" in ds and bool(np.isfinite(ds["symmetry_axis"].values).any())
+
+
+def _axis_view(ax, ds, along):
+    """The symmetry axis's path on the unit sphere, seen orthographically along ``along``
+    ("y": from the vorticity, the shear plane face on; "x": from the flow), in the sense
+    that faces the viewer (a sense flip breaks the line), coloured by time."""
+    p = ds["symmetry_axis"].values
+    k = {"x": 0, "y": 1}[along]
+    p = p * np.where(p[:, k:k + 1] < 0, -1.0, 1.0)
+    u, v = (p[:, 0], p[:, 2]) if along == "y" else (p[:, 1], p[:, 2])
+    flip = np.flatnonzero(np.abs(np.diff(u)) + np.abs(np.diff(v)) > 0.5) + 1
+    u, v = np.insert(u, flip, np.nan), np.insert(v, flip, np.nan)
+    circle = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(np.cos(circle), np.sin(circle), color="0.6", lw=0.8)
+    ax.plot(u, v, color="k", lw=0.8)
+    finite = np.isfinite(p).all(axis=1)
+    if finite.any():
+        first, last = np.flatnonzero(finite)[[0, -1]]
+        pu, pv = (p[:, 0], p[:, 2]) if along == "y" else (p[:, 1], p[:, 2])
+        ax.plot(pu[first], pv[first], "o", color="C2", ms=5, label="start")
+        ax.plot(pu[last], pv[last], "s", color="C3", ms=5, label="end")
+    if along == "y":
+        ax.set_xlabel("x (flow)", fontsize=8)
+        ax.set_title("axis seen from the vorticity\n(rim: in the shear plane)", fontsize=8)
+    else:
+        ax.set_xlabel("y (vorticity)", fontsize=8)
+        ax.set_title("axis seen from the flow\n(centre: along the flow)", fontsize=8)
+    ax.set_ylabel("z (gradient)", fontsize=8)
+    ax.set_xlim(-1.1, 1.1)
+    ax.set_ylim(-1.1, 1.1)
+    ax.set_aspect("equal")
+    ax.tick_params(labelsize=7)
+    ax.legend(fontsize=6, loc="lower right")
+
+
 def _trajectory_figure(ds, count=5):
     """Time series in a row on top; below, the outlines side by side in time order (overlaid,
-    a tumbling particle's outlines one period apart would hide each other)."""
+    a tumbling particle's outlines one period apart would hide each other); with the 3-D axis,
+    its angle to the vorticity over time and its path on the unit sphere seen from the
+    vorticity and from the flow."""
     _check_trajectory(ds)
     t = ds["time"].values
     series = [("inclination", "inclination θ (degree)"), ("taylor_deformation", "Taylor deformation D (1)")]
+    axis = _has_axis(ds)
+    if axis:
+        series.append(("vorticity_angle", "axis to the vorticity (degree)"))
     if _has_wall(ds):
         series.append(("gap", "gap above the wall (a)"))
     names = [s for s, _ in series]
-    fig, axes = plt.subplot_mosaic([names, ["shape"] * len(names)], figsize=(11, 6.6), constrained_layout=True,
+    top, bottom = names + (["view_y"] if axis else []), ["shape"] * len(names) + (["view_x"] if axis else [])
+    fig, axes = plt.subplot_mosaic([top, bottom], figsize=(11 + 2.6 * axis, 6.6), constrained_layout=True,
                                    height_ratios=[1, 1.3])
     shapes = _outlines(ds, count)
     colours = plt.cm.viridis(np.linspace(0, 0.85, max(len(shapes), 1)))
@@ -412,12 +456,16 @@ def _trajectory_figure(ds, count=5):
             ax.axvline(ts, color=c, lw=0.8, alpha=0.8)
         ax.set_ylabel(label, fontsize=9)
         ax.set_xlabel("time t (1/γ̇)", fontsize=9)
+    if axis:
+        axes["vorticity_angle"].set_ylim(-3, 93)
+        _axis_view(axes["view_y"], ds, "y")
+        _axis_view(axes["view_x"], ds, "x")
     ax = axes["shape"]
     step = 1.3 * max([np.ptp(x) for _, x, _ in shapes] + [2.0])
     strip = [(ts, x + k * step, z) for k, (ts, x, z) in enumerate(shapes)]
     _shape_axes(ax, ds, strip)
     for (ts, x, z), c in zip(strip, colours):
-        ax.plot(x, z, color=c, lw=1.5, label=f"t = {ts:.3g}")
+        ax.plot(x, z, color=c, lw=1.5, label=f"t = {ts:.3g}" + _off_plane(ds, ts))
     ax.set_xticks(step * np.arange(len(shapes)), [f"{ts:.3g}" for ts, _, _ in shapes])
     ax.set_xlabel("outline at time t (1/γ̇), side by side, each about its centroid; lengths in a as on z")
     ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
@@ -426,6 +474,18 @@ def _trajectory_figure(ds, count=5):
     fig.suptitle("trajectory" + (f", Ca = {float(ca):g}" if isinstance(ca, (int, float, np.number)) else "")
                  + (f", classified {regime}" if regime else ""), fontsize=11)
     return fig, axes
+
+
+#: an axis farther than this (degrees) from the shear plane makes an outline a shadow: said so
+OFF_PLANE = 1.0
+
+
+def _off_plane(ds, ts):
+    """", axis 52° out of the plane" where the body's axis is off the shear plane at ``ts``."""
+    if "vorticity_angle" not in ds:
+        return ""
+    alpha = float(np.interp(ts, ds["time"].values, ds["vorticity_angle"].values))
+    return f", axis {90 - alpha:.0f}° out of the plane" if 90 - alpha > OFF_PLANE else ""
 
 
 def animate_trajectory(ds, out, max_frames=120, fps=15):
