@@ -177,15 +177,22 @@ def classify_by_inclination(ds, options):
 
 
 def period_means(t, y, period, start):
-    """Means of ``y`` (uniform samples at times ``t``) over the whole periods that fit
-    after ``start``, and the mid time of each."""
+    """Means of ``y`` (samples at times ``t``; any trailing shape) over the whole periods
+    that fit after ``start``, and the mid time of each: the trapezoid rule's integral
+    between the period's ends (interpolated between samples, so a window that ends between
+    samples takes no sample's weight whole: a periodic ``y`` gives equal means to O(dt^2))."""
     n = int((t[-1] - start) // period) if np.isfinite(period) and period > 0 else 0
-    means, mids = [], []
-    for k in range(n):
-        window = (t >= start + k * period) & (t < start + (k + 1) * period)
-        means.append(y[window].mean(axis=0))
-        mids.append(start + (k + 0.5) * period)
-    return np.array(means), np.array(mids)
+    if n <= 0:
+        return np.array([]), np.array([])
+    first = max(int(np.searchsorted(t, start)) - 1, 0)  # (an earlier NaN would spoil the running sum)
+    t = t[first:]
+    flat = np.asarray(y, dtype=float)[first:].reshape(len(t), -1)
+    running = np.vstack([np.zeros(flat.shape[1]),
+                         np.cumsum(0.5 * (flat[1:] + flat[:-1]) * np.diff(t)[:, None], axis=0)])
+    edges = start + period * np.arange(n + 1)
+    at = np.column_stack([np.interp(edges, t, running[:, j]) for j in range(flat.shape[1])])
+    means = (np.diff(at, axis=0) / period).reshape((n, *np.shape(y)[1:]))
+    return means, edges[:-1] + 0.5 * period
 
 
 def height_drift(ds, transient, period=np.nan):
@@ -268,8 +275,8 @@ def _drift(t, alpha, intervals):
     """d(angle)/dt of the per-orbit means (the mean over a whole orbit carries no phase);
     the least-squares slope of an angle that does not oscillate; NaN where it oscillates
     but fewer than two orbits fit (a slope through part of an orbit is its phase)."""
-    y = alpha - alpha.mean()
-    if np.count_nonzero(np.sign(y[1:]) != np.sign(y[:-1])) <= 1:  # through its mean once at most: a trend
+    above = alpha >= alpha.mean()
+    if np.count_nonzero(above[1:] != above[:-1]) <= 1:  # through its mean once at most: a trend
         return float(np.polyfit(t, alpha, 1)[0])
     if not len(intervals):
         return np.nan
