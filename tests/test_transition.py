@@ -35,10 +35,11 @@ def synthetic(scene, *args, **kwargs):
         for name in ("centroid", "velocity", "angular_velocity"):
             getattr(rec, name).append(np.zeros(3))
         rec.stresslet.append(np.zeros((3, 3)))
+        rec.symmetry_axis.append(np.array([math.cos(math.radians(theta)), 0.0, math.sin(math.radians(theta))]))
         for name, value in (("time", t), ("inclination", theta), ("taylor_deformation", 0.1), ("volume", 4.19),
                             ("material_angle", 0.0), ("gap", np.nan), ("contraction", np.nan),
                             ("traction_imbalance", 0.0), ("max_strain", 0.01), ("max_stretch", np.nan),
-                            ("shape_iterations", 0.0)):
+                            ("shape_iterations", 0.0), ("vorticity_angle", 90.0), ("orbit_constant", np.nan)):
             getattr(rec, name).append(np.array(value))
     return rec, "completed", "", []
 
