@@ -19,7 +19,7 @@ COLOURS = {r.name: r.colour for r in REGISTRY}
 MARKERS = {r.name: r.marker for r in REGISTRY}
 BACKGROUND_ALPHA = 0.25  # the filled cells only hint at the regions; the markers are the data
 LINESTYLES = ("-", "--", ":", "-.")
-LABELS = {"aspect_ratio": "aspect ratio r = minor/major axis",
+LABELS = {"aspect_ratio": "aspect ratio r = minor/major axis", "tilt": "tilt of the axis toward the vorticity",
           "capillary_number": "capillary number Ca = μγ̇/G",
           "height": "centroid height h above the wall"}
 DPI = 150
@@ -156,9 +156,9 @@ def plot_phase(ds, out, refinement=None):
 
 
 def _pick_axes(dims):
-    """x: the aspect ratio if swept; y: Ca if swept; else the sweep's other axes."""
+    """x: the aspect ratio if swept, else the tilt; y: Ca if swept; else the sweep's other axes."""
     dims = list(dims)
-    x = "aspect_ratio" if "aspect_ratio" in dims else dims[0]
+    x = next((d for d in ("aspect_ratio", "tilt") if d in dims), dims[0])
     rest = [d for d in dims if d != x]
     y = "capillary_number" if "capillary_number" in rest else (rest[0] if rest else None)
     return x, y
@@ -176,31 +176,59 @@ def _label(ds, name):
 def _value(ds, name, v):
     if ds[name].dtype == bool:  # a switch such as effects.wall: its key and TOML value
         return f"{ds[name].attrs.get('sweep_key', name)} = {'true' if v else 'false'}"
+    if ds[name].dtype.kind in "USO":  # a choice such as particle.shape
+        return f"{name} = {v}"
+    if f"{name}_value" in ds:  # a vector axis: its index's vector
+        return f"{name} = {list(ds[f'{name}_value'].values[int(v)])}"
     units = ds[name].attrs.get("units", "")
     return f"{name} = {float(v):g}" + (f" {units}" if units not in ("", "1") else "")
 
 
+#: with two or more further axes of at most this many combinations, one panel each
+MAX_PANELS = 6
+
+
 def _phase_figure(ds, refinement=None):
     """The regime map: grid points as markers by regime over lightly filled cells, the located
-    transition(s) with their brackets as error bars; aspect ratio across and Ca up where
-    swept, further axes at their first value (one transition line per value of a single
-    short extra axis)."""
+    transition(s) with their brackets as error bars; aspect ratio (else the tilt) across and
+    Ca up where swept.  Further axes: one panel per combination where there are two or more
+    with at most MAX_PANELS combinations (returns the panels); else at their first value,
+    with one transition line per value of a single short extra axis."""
     if not ds["regime"].dims:
         raise InputError("plot: the phase dataset has no sweep axis")
     x, y = _pick_axes(ds["regime"].dims)
     ds = ds.sortby([d for d in (x, y) if d])  # cell edges need increasing coordinates
     others = [d for d in ds["regime"].dims if d not in (x, y)]
-    reg = ds["regime"].isel({d: 0 for d in others})
+    count = int(np.prod([ds.sizes[d] for d in others]))
+    if len(others) < 2 or count > MAX_PANELS:
+        fig, ax = plt.subplots(figsize=(7.6, 4.6), constrained_layout=True)
+        _phase_panel(ax, ds, x, y, others, None, refinement)
+        return fig, ax
+    columns = min(count, 2)
+    rows = -(-count // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(5.2 * columns + 2.2, 3.9 * rows), constrained_layout=True,
+                             squeeze=False)
+    for k, (ax, index) in enumerate(zip(axes.flat, np.ndindex(*(ds.sizes[d] for d in others)))):
+        _phase_panel(ax, ds, x, y, others, dict(zip(others, index)), refinement, legend=k == columns - 1)
+    for ax in axes.flat[count:]:
+        ax.set_visible(False)
+    return fig, axes
+
+
+def _phase_panel(ax, ds, x, y, others, at, refinement, legend=True):
+    """One regime map on ``ax``: the other axes at the indices ``at`` (None: their first
+    values, with a transition line per value of a single short extra axis)."""
+    fixed = at if at is not None else {d: 0 for d in others}
+    reg = ds["regime"].isel(fixed)
     xs = ds[x].values.astype(float)
     ys = ds[y].values.astype(float) if y else np.zeros(1)
     grid = reg.transpose(y, x).values if y else reg.values[None, :]
-    fig, ax = plt.subplots(figsize=(7.6, 4.6), constrained_layout=True)
     logx, logy = _log_spaced(xs), _log_spaced(ys)
     rgb = [COLOURS[r] for r in REGIMES]
     ax.pcolormesh(_edges(xs, logx), _edges(ys, logy), grid, shading="flat", alpha=BACKGROUND_ALPHA,
                   cmap=matplotlib.colors.ListedColormap(rgb), vmin=-0.5, vmax=len(REGIMES) - 0.5)
     gx, gy = np.meshgrid(xs, ys)
-    ref = _refinement_points(refinement, ds, x, y, others)
+    ref = _refinement_points(refinement, ds, x, y, fixed)
     present = set(np.unique(grid)) | (set(np.unique(ref[2])) if ref else set())
     for code, name in enumerate(REGIMES):  # the legend names only the regimes drawn
         sel = grid == code
@@ -213,17 +241,19 @@ def _phase_figure(ds, refinement=None):
             ax.plot(rx[sel], ry[sel], ls="none", marker=MARKERS[name], color=COLOURS[name], mec="k", mew=0.3,
                     ms=3.5, gid="refinement")
         ax.plot([], [], ls="none", marker="o", color="0.4", ms=3.5, label="refinement runs (small)")
-    # one transition line per value of a single short extra axis; else only its first value
-    steps = range(ds.sizes[others[0]]) if len(others) == 1 and ds.sizes[others[0]] <= len(LINESTYLES) else [0]
+    # one transition line per value of a single short extra axis; else only the panel's values
+    steps = (range(ds.sizes[others[0]]) if at is None and len(others) == 1 and ds.sizes[others[0]] <= len(LINESTYLES)
+             else [None])
     for axis in (x, y):
         name = f"transition_{axis}"
         if not axis or name not in ds:
             continue
         for k in steps:
-            at = {d: (k if d == others[0] else 0) for d in others} if others else {}
-            _transition(ax, ds, name, axis == x, xs if axis == y else ys, at, LINESTYLES[k],
-                        _value(ds, others[0], ds[others[0]].values[k]) if len(steps) > 1 else None)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0, fontsize=8)
+            where = fixed if k is None else {others[0]: k}
+            _transition(ax, ds, name, axis == x, xs if axis == y else ys, where, LINESTYLES[k or 0],
+                        None if k is None else _value(ds, others[0], ds[others[0]].values[k]))
+    if legend:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0, fontsize=8)
     ax.set_xlabel(_label(ds, x))
     if logx:
         ax.set_xscale("log")
@@ -235,22 +265,21 @@ def _phase_figure(ds, refinement=None):
         ax.set_yticks([])
     title = "regime map"
     if others:
-        title += " at " + ", ".join(_value(ds, d, ds[d].values[0]) for d in others)
+        title += " at " + ", ".join(_value(ds, d, ds[d].values[i]) for d, i in fixed.items())
         if len(steps) > 1:
             title += f";\ntransition at each {others[0]}"
     ax.set_title(title, fontsize=10)
-    return fig, ax
 
 
-def _refinement_points(ref, ds, x, y, others):
-    """The refinement runs in the plotted slice (first value of the other axes) as
+def _refinement_points(ref, ds, x, y, fixed):
+    """The refinement runs in the plotted slice (the other axes at the indices ``fixed``) as
     (x, y, regime) arrays, or None."""
     if ref is None or x not in ref or "regime" not in ref:
         return None
     keep = np.ones(ref["regime"].shape, bool)
-    for d in others:
+    for d, i in fixed.items():
         if d in ref:
-            keep &= np.isclose(ref[d].values.astype(float), float(ds[d].values[0]))
+            keep &= ref[d].values == ds[d].values[i]
     rx = ref[x].values.astype(float)[keep]
     ry = ref[y].values.astype(float)[keep] if y and y in ref else np.zeros(keep.sum())
     return rx, ry, ref["regime"].values[keep]
