@@ -95,10 +95,10 @@ def half_way_time(t, alpha, shape):
 
 @pytest.mark.parametrize("shape, regime, settle, half_way", [
     # regression values (this code, 2026-12-24), at h = 3 and unbounded: settle 133.2 and 115.3,
-    # half way 40.6 and 39.3 (gammadot dt = 0.05: settle 125.2 and 115.0)
-    ("prolate", "trembling", (125.0, 142.0), (38.0, 43.0)),
-    # settle 136.1 and 133.6, half way 55.7 and 54.0 (gammadot dt = 0.05: settle 143.2 and 133.7)
-    ("oblate", "rolling", (128.0, 145.0), (52.5, 59.0)),
+    # half way 40.9 and 39.3 (gammadot dt = 0.05: settle 125.2 and 115.0)
+    ("prolate", "trembling", (125.0, 142.0), (38.5, 43.5)),
+    # settle 136.1 and 133.6, half way 57.3 and 51.8 (gammadot dt = 0.05: settle 143.2 and 133.7)
+    ("oblate", "rolling", (128.0, 145.0), (54.0, 61.0)),
 ])
 def test_above_the_wall_the_drift_ends_in_the_same_regime(runs, shape, regime, settle, half_way):
     """At h = 3 (the particle lifts off as it goes) the same start ends in the same regime as

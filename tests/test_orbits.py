@@ -14,7 +14,7 @@ from bemsweep.geometry import orientation_rotation
 from bemsweep.geometry.metrics import jeffery_orbit_constant, vorticity_angle
 from bemsweep.regimes import REGISTRY
 from bemsweep.scene import scene_from_dict
-from bemsweep.sweep.config import point_id
+from bemsweep.sweep.config import point_id, sweep_from_dict
 from bemsweep.trajectory import make_trajectory
 
 SHEAR = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
@@ -171,3 +171,43 @@ def test_regime_codes_only_grow():
     assert [r.name for r in REGISTRY[4:6]] == ["kayaking", "rolling"]
     assert [r.code for r in REGISTRY] == list(range(len(REGISTRY)))
     assert len({r.colour for r in REGISTRY}) == len(REGISTRY) == len({r.marker for r in REGISTRY})
+
+
+# ---- sweeps over the orientation ----------------------------------------------------------
+
+def test_a_sweep_over_the_tilt_locates_where_the_axis_leaves_the_plane(tmp_path):
+    """Along particle.tilt the bisection finds the tumbling | kayaking boundary of a rigid
+    prolate (r_e = 2) started along the flow: its Jeffery orbit keeps within axis_tolerance
+    = 1 degree of the plane while the least angle atan(cot(tilt) / r_e) >= 89 degrees, i.e.
+    up to tilt = atan(tan(1 degree) / 2) = 0.50004 degrees."""
+    from bemsweep.sweep import SweepStore, build_phase, run_sweep
+
+    config = sweep_from_dict({
+        "particle": {"shape": "prolate", "aspect_ratio": 0.5}, "mesh": {"level": 1},
+        "time": {"t_end": 24.0, "dt": 0.05},
+        "sweep": {"particle.tilt": [0.0, 1.7, 90.0],
+                  "transition": {"axis": "particle.tilt", "tolerance": 0.1, "regimes": ["tumbling", "kayaking"]}}})
+    run_sweep(config, tmp_path, jobs=1, progress=False)
+    ph, refinement = build_phase(config, SweepStore(tmp_path))
+    meanings = ph.regime.attrs["flag_meanings"].split()
+    assert [meanings[r] for r in ph.regime.values] == ["tumbling", "kayaking", "rolling"]
+    assert ph.tilt.attrs["units"] == "degree" and ph.settle_time.attrs["units"] == "1/gammadot"
+    lo, hi = ph["transition_tilt_bounds"].values
+    exact = np.degrees(np.arctan(np.tan(np.radians(1.0)) / 2.0))
+    assert hi - lo <= 0.1 and lo < exact < hi, (lo, hi)  # measured bracket (0.478, 0.531)
+    assert ph["vorticity_angle_largest"].values[2] < 1e-3 and ph["vorticity_angle_least"].values[0] > 89.99
+    assert len(refinement["tilt"]) == ph["transition_tilt_runs"].item()
+
+
+def test_a_sweep_over_rotation_vectors_indexes_them_and_stores_them(tmp_path):
+    from bemsweep.cli import main
+
+    cfg = tmp_path / "v.toml"
+    cfg.write_text('[particle]\nshape = "prolate"\naspect_ratio = 0.5\n[mesh]\nlevel = 0\n[time]\nt_end = 24.0\n'
+                   'dt = 0.1\n[sweep]\n"particle.orientation" = [[0, 0, 0], [0, 0, 40], [0, 0, 90]]\n')
+    main(["run", str(cfg), "--out", str(tmp_path / "out"), "-j", "1", "-q"])  # (exit status 2 would raise)
+    ph = xr.open_dataset(tmp_path / "out" / "phase.nc")
+    assert list(ph.orientation.values) == [0, 1, 2]
+    assert ph.orientation_value.values.tolist() == [[0, 0, 0], [0, 0, 40], [0, 0, 90]]
+    assert ph.regime.values[0] == 2 and ph.regime.values[2] == 5  # tumbling, rolling (the level-0 body at 40
+    # degrees precesses but is not axisymmetric: its orbit drifts and is judged as it is)
