@@ -195,14 +195,13 @@ def period_means(t, y, period, start):
     return means, edges[:-1] + 0.5 * period
 
 
-def height_drift(ds, transient, period=np.nan):
-    """Mean vertical velocity of the centroid after the transient (NaN if not recorded):
-    the slope of the per-period mean heights when the motion repeats (end points would
-    carry the oscillation within a period), else the least-squares slope."""
+def height_drift(ds, start, period=np.nan):
+    """Mean vertical velocity of the centroid after ``start`` (NaN if not recorded): the
+    slope of the per-period mean heights when the motion repeats (end points would carry
+    the oscillation within a period), else the least-squares slope."""
     if "centroid" not in ds or ds["time"].size < 2:
         return np.nan
     t = ds["time"].values
-    start = t[0] + transient * (t[-1] - t[0])
     z = ds["centroid"].values[:, 2]
     means, mids = period_means(t, z, period, start)
     if len(means) >= 2:
@@ -221,7 +220,7 @@ def classify_regime(ds, method="inclination", **options):
         raise InputError(f"classify.method = {method!r}: must be one of {', '.join(CLASSIFIERS)}")
     opts = ClassifierOptions(**options)
     result = judge_orbit(ds, opts, CLASSIFIERS[method])
-    return replace(result, height_drift=height_drift(ds, opts.transient, result.period))
+    return replace(result, height_drift=height_drift(ds, judged_start(ds, result, opts.transient), result.period))
 
 
 def judged_start(ds, c, transient):
