@@ -96,15 +96,20 @@ def _classification_attrs(c):
 @click.option("--method", default="inclination", show_default=True)
 @click.option("--transient", type=float, default=0.25, show_default=True, help="fraction of the run dropped first")
 @click.option("--steady-tolerance", type=float, default=0.5, show_default=True, help="degrees")
+@click.option("--axis-tolerance", type=float, default=1.0, show_default=True,
+              help="degrees: an axis this close to the shear plane (or the vorticity) has settled there")
+@click.option("--drift-tolerance", type=float, default=0.01, show_default=True,
+              help="degrees per 1/gammadot: an orbit off the plane drifting slower has settled (kayaking)")
 @click.option("--no-store", is_flag=True, help="print only; write nothing")
-def classify(paths, method, transient, steady_tolerance, no_store):
+def classify(paths, method, transient, steady_tolerance, axis_tolerance, drift_tolerance, no_store):
     """Classify saved trajectories (files), or re-classify a sweep folder and rewrite its
     phase.nc without simulating anything."""
 
     from bemsweep.classify import classify_regime
     from bemsweep.trajectory import read_dataset, write_dataset
 
-    options = dict(transient=transient, steady_tolerance=steady_tolerance)
+    options = dict(transient=transient, steady_tolerance=steady_tolerance, axis_tolerance=axis_tolerance,
+                   drift_tolerance=drift_tolerance)
     rows = []
     for path in map(Path, paths):
         if path.is_dir():

@@ -208,10 +208,14 @@ def _phase_figure(ds, refinement=None):
     rows = -(-count // columns)
     fig, axes = plt.subplots(rows, columns, figsize=(5.2 * columns + 2.2, 3.9 * rows), constrained_layout=True,
                              squeeze=False)
-    for k, (ax, index) in enumerate(zip(axes.flat, np.ndindex(*(ds.sizes[d] for d in others)))):
-        _phase_panel(ax, ds, x, y, others, dict(zip(others, index)), refinement, legend=k == columns - 1)
+    for ax, index in zip(axes.flat, np.ndindex(*(ds.sizes[d] for d in others))):
+        _phase_panel(ax, ds, x, y, others, dict(zip(others, index)), refinement, legend=False)
     for ax in axes.flat[count:]:
         ax.set_visible(False)
+    legend = {}  # one legend for every panel: what any of them draws, once
+    for ax in axes.flat[:count]:
+        legend.update({label: h for h, label in zip(*ax.get_legend_handles_labels())})
+    fig.legend(legend.values(), legend.keys(), loc="outside right upper", fontsize=8)
     return fig, axes
 
 
