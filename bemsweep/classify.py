@@ -17,6 +17,7 @@ import numpy as np
 from bemsweep.errors import InputError
 from bemsweep.regimes import NAMES as REGIMES
 from bemsweep.regimes import REGIMES as REGIME_ENTRIES
+from bemsweep.scene import scene_from_dict
 #: below this Taylor deformation the shape is a sphere to round-off and its inclination noise
 SPHERE_DEFORMATION = 1e-9
 CLASSIFIERS = {}
@@ -246,8 +247,6 @@ def decision(c, span, options=ClassifierOptions()):
 def _started_in_plane(ds):
     """Whether the record's scene starts with the axis in the shear plane (a record or a
     dataset without a readable scene is taken to)."""
-    from bemsweep.scene import scene_from_dict
-
     try:
         return scene_from_dict(tomllib.loads(ds.attrs["scene"])).particle.starts_in_shear_plane
     except (KeyError, TypeError, ValueError, InputError):
@@ -318,9 +317,9 @@ def judge_orbit(ds, options, in_plane):
     rolling = _settled(t, alpha <= tol, options.steady_span)
     if rolling is not None:
         keep = t >= rolling
-        theta, D = ds["inclination"].values[keep], ds["taylor_deformation"].values[keep]
+        D = ds["taylor_deformation"].values[keep]
         return Classification("rolling", np.nan, np.nan, np.nan, float(np.mean(D)), float(np.ptp(D) / 2), np.nan, 1.0,
-                              f"the axis within {tol:g} degrees of the vorticity from t = {rolling:.4g}",
+                              f"the axis within axis_tolerance = {tol:g} deg of the vorticity from t = {rolling:.4g}",
                               settle_time=float(rolling - t[0]), axis_drift=float(np.polyfit(t[keep], alpha[keep], 1)[0]),
                               **_angle_stats(alpha[keep]))
     keep = t >= t[0] + options.transient * (t[-1] - t[0])

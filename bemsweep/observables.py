@@ -14,8 +14,8 @@ from typing import Callable
 import numpy as np
 
 from bemsweep.classify import judged_start, period_means
-from bemsweep.regimes import REGIMES
 from bemsweep.geometry.metrics import jeffery_orbit_constant, max_edge_strain, vorticity_angle
+from bemsweep.regimes import REGIMES
 
 #: the coordinates of the dimensions an observable may have past time
 DIMENSIONS = {"component": ("x", "y", "z"), "component_2": ("x", "y", "z")}
