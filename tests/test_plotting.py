@@ -294,3 +294,50 @@ def test_rheology_plot_draws_the_exact_neo_hookean_sphere_for_an_incompressible_
         assert line.get_xdata()[0] == 0.0 and line.get_ydata()[0] == at_rest
         assert line.get_xdata()[-1] == pytest.approx(ca_max) and line.get_ydata()[-1] == pytest.approx(end, rel=1e-12)
     plt.close(fig)
+
+
+def test_trajectory_off_the_plane_draws_the_axis_on_the_sphere_and_says_it_is_out_of_the_plane(tmp_path):
+    """A kayaking axis: its angle to the vorticity against time, its path seen from the
+    vorticity (a closed curve inside the rim) and from the flow; each outline says how far
+    its axis is out of the plane."""
+    ds = trajectory(n=201, wall=False)
+    t = ds["time"].values
+    beta = np.radians(40 + 8 * np.sin(2 * np.pi * t / 10))  # the angle out of the plane
+    phi = np.radians(18.0 * t)
+    axis = np.column_stack([np.cos(beta) * np.cos(phi), np.sin(beta), np.cos(beta) * np.sin(phi)])
+    ds["symmetry_axis"] = (("time", "component"), axis)
+    ds["vorticity_angle"] = ("time", 90 - np.degrees(beta), {"units": "degree"})
+    out = plot_trajectory(ds, tmp_path / "kayak.png")
+    img = _png(out, (11 + 2.6, 6.6))
+    fig, axes = _trajectory_figure(ds)
+    assert set(axes) == {"inclination", "taylor_deformation", "vorticity_angle", "shape", "view_y", "view_x"}
+    u, v = axes["view_y"].lines[1].get_data()  # the path seen from the vorticity: inside the unit circle
+    r = np.hypot(u, v)[np.isfinite(u)]
+    assert np.allclose(r, np.cos(beta), atol=1e-12)
+    labels = [t.get_text() for t in axes["shape"].get_legend().get_texts()]
+    assert labels[0] == "t = 0, axis 40° out of the plane"
+    _panels_drawn(img, fig, axes)
+
+
+def test_a_map_with_two_further_axes_draws_a_panel_each_with_one_legend_of_every_regime(tmp_path):
+    tilt, ca = np.array([10.0, 45.0, 80.0]), np.array([0.1, 0.3])
+    codes = {name: code for code, name in enumerate(REGIMES)}
+    regime = np.empty((2, 2, 2, 3), np.int8)  # shape, wall, Ca, tilt
+    regime[0] = codes["trembling"]
+    regime[0, :, 0, 2] = codes["kayaking"]
+    regime[1] = codes["rolling"]
+    regime[1, 1, 0, 0] = codes["unclassified"]
+    ds = xr.Dataset({"regime": (("shape", "wall", "capillary_number", "tilt"), regime, _regime_attrs())},
+                    coords={"shape": ("shape", ["prolate", "oblate"], {"sweep_key": "particle.shape"}),
+                            "wall": ("wall", [False, True], {"sweep_key": "effects.wall"}),
+                            "capillary_number": _axis("capillary_number", ca, "1", "flow.capillary_number"),
+                            "tilt": _axis("tilt", tilt, "degree", "particle.tilt")})
+    fig, axes = _phase_figure(ds)
+    assert axes.shape == (2, 2)
+    assert [ax.get_title() for ax in axes.flat] == [
+        f"regime map at shape = {s}, effects.wall = {w}" for s in ("prolate", "oblate") for w in ("false", "true")]
+    assert axes[0, 0].get_xlabel().startswith("tilt")
+    (legend,) = fig.legends
+    assert {t.get_text() for t in legend.get_texts()} == {"trembling", "kayaking", "rolling", "unclassified"}
+    plt.close(fig)
+    assert plot_phase(ds, tmp_path / "orbits.png").stat().st_size > 10_000
