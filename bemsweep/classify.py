@@ -212,7 +212,7 @@ def height_drift(ds, start, period=np.nan):
 
 
 #: what the classifier reads of a trajectory (the run-time decision builds these from its record)
-JUDGED = ("inclination", "taylor_deformation", "vorticity_angle")
+JUDGED = ("inclination", "taylor_deformation", "vorticity_angle", "orbit_constant")
 
 
 def classify_regime(ds, method="inclination", **options):
@@ -337,6 +337,15 @@ def judge_orbit(ds, options, in_plane):
     if not np.isfinite(drift) or len(intervals) < max(options.min_periods, 1):
         return replace(_unclassified(f"too short: {len(intervals)} orbits of the axis observed, two tell its drift "
                                      f"({where})"), **orbit)
+    # a rigid spheroid's orbit is closed (Jeffery); any other body's may drift too slowly to see in a
+    # few orbits (a soft prolate near log-rolling leaves it exponentially): settled only once the
+    # mean angle has moved less than axis_tolerance over axis_tolerance / drift_tolerance
+    horizon = options.axis_tolerance / options.drift_tolerance
+    jeffery = "orbit_constant" in ds and bool(np.isfinite(ds["orbit_constant"].values).any())
+    if not jeffery and tw[-1] - tw[0] < horizon:
+        return replace(_unclassified(f"too short: a settled orbit off the plane needs a judged span of {horizon:.3g}"
+                                     f"/gammadot, {tw[-1] - tw[0]:.3g} so far ({where}, drifting at "
+                                     f"{drift:+.2g} degrees per 1/gammadot)"), **orbit)
     period = float(intervals.mean())
     return Classification("kayaking", period, np.nan, np.nan, float(D.mean()), float(np.ptp(D) / 2),
                           float(len(intervals)), _regularity(intervals), where,

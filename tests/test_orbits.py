@@ -150,9 +150,23 @@ def test_an_axis_that_settles_in_the_plane_is_judged_there_from_when_it_settled(
 
 
 def test_a_settled_precession_is_kayaking_with_the_period_of_its_angle():
+    """A rigid spheroid's orbit (its orbit constant recorded) is closed: kayaking once its
+    drift is measured over two orbits.  Any other body's orbit needs a judged span of
+    axis_tolerance / drift_tolerance = 100/gammadot to tell a settled precession from a slow
+    drift: too short in 90 judged (a run that stops once decided goes on), kayaking in 150."""
     alpha = 40 + 9 * np.sin(2 * np.pi * T / 7.5) ** 3  # not sinusoidal: a fixed level is crossed once a period
-    c = classify_regime(synthetic(alpha))
+    rigid = synthetic(alpha)
+    rigid["orbit_constant"] = ("time", np.tan(np.radians(alpha)))
+    c = classify_regime(rigid)
     assert c.regime == "kayaking" and abs(c.period / 7.5 - 1) < 1e-6 and abs(c.axis_drift) < 1e-6
+    soft = classify_regime(synthetic(alpha))
+    assert soft.regime == "unclassified" and "needs a judged span of 100/gammadot, 90 so far" in soft.reason
+    longer = np.linspace(0.0, 200.0, 10001)
+    ds = xr.Dataset({"inclination": ("time", 20 + 0 * longer), "taylor_deformation": ("time", 0.1 + 0 * longer),
+                     "vorticity_angle": ("time", 40 + 9 * np.sin(2 * np.pi * longer / 7.5) ** 3)},
+                    coords={"time": longer}, attrs={"status": "completed"})
+    c = classify_regime(ds)
+    assert c.regime == "kayaking" and abs(c.period / 7.5 - 1) < 1e-6
 
 
 def test_a_record_from_before_the_axis_started_off_the_plane_is_not_judged_from_its_shadow():
