@@ -14,7 +14,7 @@ from bemsweep.geometry import orientation_rotation
 from bemsweep.geometry.metrics import jeffery_orbit_constant, vorticity_angle
 from bemsweep.regimes import REGISTRY
 from bemsweep.scene import scene_from_dict
-from bemsweep.sweep.config import point_id, sweep_from_dict
+from bemsweep.sweep.config import point_id, revisions, sweep_from_dict
 from bemsweep.trajectory import make_trajectory
 
 SHEAR = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
@@ -56,6 +56,8 @@ def test_tilt_is_a_scene_key_with_its_range_and_keeps_in_plane_ids():
     assert point_id(at_zero) == point_id(scene_from_dict(base))  # a key added later: ids kept
     tilted = scene_from_dict({"particle": {**base["particle"], "tilt": 40.0}})
     assert not tilted.particle.starts_in_shear_plane and point_id(tilted) != point_id(at_zero)
+    # off the plane the orbit revision is in the identity: records judged from the x-z section are not reused
+    assert revisions(tilted)["orbit_revision"] == 1 and "orbit_revision" not in revisions(at_zero)
     with pytest.raises(InputError, match=r"particle.tilt = 91.0: must be in \[-90, 90\]"):
         scene_from_dict({"particle": {"tilt": 91.0}})
     with pytest.raises(InputError, match="particle.tilt = 10.0: only with a number particle.orientation"):
