@@ -3,7 +3,8 @@ moving without a revision (bemsweep/sweep/config.py: MODEL_REVISION, MODEL_REVIS
 
 The golden ids and the fingerprints are regression values: this code's own output, taken
 when they were last deliberately changed (the split's revision 1, 2026-12-15; the rigid
-and full-coupling ids and fingerprints are those of the code before it, unchanged)."""
+and full-coupling ids and fingerprints are those of the code before it, unchanged; the
+tilted point's, 2026-12-24, when off-plane points took the orbit revision)."""
 
 import dataclasses
 
@@ -22,6 +23,8 @@ GOLDEN_IDS = {
     "4d72277b1bf5ef0e": {"particle": {"shape": "prolate", "aspect_ratio": 0.5}, "flow": {"capillary_number": 0.1},
                          "wall": {"height": 3.0}, "time": {"t_end": 40.0, "dt": 0.05}},
     "a4606afb45c07858": {"flow": {"capillary_number": 0.1}, "effects": {"deformation_velocity": True}},
+    # off the shear plane: particle.tilt with the orbit revision 1 (2026-12-24)
+    "d3e48dc13a81e40c": {"particle": {"shape": "prolate", "aspect_ratio": 0.5, "tilt": 40.0}, "mesh": {"level": 1}},
 }
 
 
