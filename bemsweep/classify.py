@@ -228,6 +228,8 @@ def judged_start(ds, c, transient):
     """Where the judged window of ``c`` begins: past the transient of the part of the run
     after the orbit settled (the whole run where it started settled)."""
     t = ds["time"].values
+    if not t.size:  # an error record
+        return np.nan
     settled = t[0] + (c.settle_time if np.isfinite(c.settle_time) else 0.0)
     return settled + transient * (t[-1] - settled)
 
