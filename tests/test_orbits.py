@@ -68,7 +68,7 @@ def test_tilt_is_a_scene_key_with_its_range_and_keeps_in_plane_ids():
 
 
 def test_jeffery_orbit_constant_is_conserved_by_jeffery_equation():
-    """C of physics.md section 9 stays fixed along an integrated Jeffery orbit (prolate and
+    """C of docs/theory.md section 10 stays fixed along an integrated Jeffery orbit (prolate and
     oblate), and the angle to the vorticity repeats every half period pi (r_e + 1/r_e)."""
     for r_e in (2.0, 0.5, 5.0):
         t = np.linspace(0.0, 2 * np.pi * (r_e + 1 / r_e), 4001)
