@@ -2,7 +2,7 @@
 
 An entry owns its variant: its name and code (codes only ever grow: a stored phase.nc
 keeps its meaning), how it is drawn (colour, marker), what it means (its CF
-``flag_meanings`` word and the line ``docs/theory.md`` section 5 explains), and when a
+``flag_meanings`` word, and a line in the variable's ``comment``), and when a
 run that stops once decided (``time.stop_when_decided``) may end on it.  The judges that
 give a trajectory its regime are ``bemsweep.classify``; nothing outside this module
 compares a regime's name to choose what to do.
@@ -69,4 +69,4 @@ NAMES = tuple(r.name for r in REGISTRY)
 def flag_attrs():
     """CF attributes of a regime code variable."""
     return {"long_name": "flow regime", "units": "1", "flag_values": np.arange(len(REGISTRY), dtype=np.int8),
-            "flag_meanings": " ".join(NAMES)}
+            "flag_meanings": " ".join(NAMES), "comment": "; ".join(f"{r.name}: {r.meaning}" for r in REGISTRY)}

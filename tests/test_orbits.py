@@ -227,3 +227,10 @@ def test_a_sweep_over_rotation_vectors_indexes_them_and_stores_them(tmp_path):
     assert ph.orientation_value.values.tolist() == [[0, 0, 0], [0, 0, 40], [0, 0, 90]]
     assert ph.regime.values[0] == 2 and ph.regime.values[2] == 5  # tumbling, rolling (the level-0 body at 40
     # degrees precesses but is not axisymmetric: its orbit drifts and is judged as it is)
+    assert "kayaking: a closed orbit off the shear plane" in ph.regime.attrs["comment"]
+
+
+def test_a_sweep_mixing_numbers_and_rotation_vectors_is_refused_before_running():
+    with pytest.raises(InputError, match=r"^sweep.particle.orientation: mixes numbers and vectors; give every value "
+                                         r"in one form"):
+        sweep_from_dict({"particle": {"shape": "prolate"}, "sweep": {"particle.orientation": [0.0, [0, 0, 40]]}})

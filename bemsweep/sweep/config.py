@@ -211,6 +211,9 @@ def _axis(key, spec):
         values = tuple(spec)
     else:
         raise InputError(f"sweep.{key} = {spec!r}: must be a list or a {{start, stop, num}} range")
+    if len({isinstance(v, list) for v in values}) > 1:
+        raise InputError(f"sweep.{key}: mixes numbers and vectors; give every value in one form (a rotation "
+                         "vector [0, -t, 0] is the inclination t)")
     seen = set()
     for v in values:  # 1 and 1.0 too: the same scene
         if _same(v) in seen:
