@@ -4,7 +4,8 @@ moving without a revision (bemsweep/sweep/config.py: MODEL_REVISION, MODEL_REVIS
 The golden ids and the fingerprints are regression values: this code's own output, taken
 when they were last deliberately changed (the split's revision 1, 2026-12-15; the rigid
 and full-coupling ids and fingerprints are those of the code before it, unchanged; the
-tilted point's, 2026-12-24, when off-plane points took the orbit revision)."""
+tilted point's and the neo-Hookean's, 2026-12-24, when off-plane points took the orbit
+revision and solids their own)."""
 
 import dataclasses
 
@@ -23,6 +24,11 @@ GOLDEN_IDS = {
     "4d72277b1bf5ef0e": {"particle": {"shape": "prolate", "aspect_ratio": 0.5}, "flow": {"capillary_number": 0.1},
                          "wall": {"height": 3.0}, "time": {"t_end": 40.0, "dt": 0.05}},
     "a4606afb45c07858": {"flow": {"capillary_number": 0.1}, "effects": {"deformation_velocity": True}},
+    # the neo-Hookean solid with its solid revision 1 (2026-12-24)
+    "25eeb777c9654044": {"particle": {"shape": "prolate", "aspect_ratio": 0.5, "orientation": 20.0,
+                                      "material": "neo_hookean", "poisson_ratio": 0.5},
+                         "flow": {"capillary_number": 0.15}, "effects": {"deformation_velocity": True},
+                         "wall": {"height": 2.0}, "mesh": {"level": 1}, "time": {"t_end": 1.0, "dt": 0.1}},
     # off the shear plane: particle.tilt with the orbit revision 1 (2026-12-24)
     "d3e48dc13a81e40c": {"particle": {"shape": "prolate", "aspect_ratio": 0.5, "tilt": 40.0}, "mesh": {"level": 1}},
 }
@@ -72,7 +78,15 @@ FINGERPRINT_CASES = {
     "full_coupling": {"particle": {"shape": "prolate", "aspect_ratio": 0.5, "orientation": 20.0},
                       "flow": {"capillary_number": 0.15}, "effects": {"deformation_velocity": True},
                       "wall": {"height": 2.0}, "mesh": {"level": 1}, "time": {"t_end": 1.0, "dt": 0.1}},
+    # the neo-Hookean solid, in the full coupling's family with a revision of its own (reruns with one
+    # thread or two agree to 8e-11)
+    "neo_hookean": {"particle": {"shape": "prolate", "aspect_ratio": 0.5, "orientation": 20.0,
+                                 "material": "neo_hookean", "poisson_ratio": 0.5},
+                    "flow": {"capillary_number": 0.15}, "effects": {"deformation_velocity": True},
+                    "wall": {"height": 2.0}, "mesh": {"level": 1}, "time": {"t_end": 1.0, "dt": 0.1}},
 }
+#: the model family of a case named for its solid
+FAMILY = {"neo_hookean": "full_coupling"}
 #: model -> (the revisions the values were taken at, the values); regression values (see the module docstring)
 FINGERPRINTS = {
     "rigid": ({"model_revision": 4}, [1.93524716964, 2.00009367001, 8.3641346182, 0.333333333333, 4.17953261859]),
@@ -80,6 +94,9 @@ FINGERPRINTS = {
               [1.93187744128, 2.00367358777, 17.8553319736, 0.446990614386, 4.18641210154]),
     "full_coupling": ({"model_revision": 4, "full_coupling_revision": 2},
                       [1.9675369816, 2.00783320078, 15.5472287623, 0.438048665959, 4.18544076244]),
+    # taken 2026-12-24 when the solid revision was introduced (issue 24's silent bug)
+    "neo_hookean": ({"model_revision": 4, "full_coupling_revision": 2, "solid_revision": 1},
+                    [1.96986514373, 2.00910338656, 15.8653989616, 0.439531302345, 4.17953262276]),
 }
 
 
@@ -90,7 +107,7 @@ def test_results_move_only_with_a_revision(model):
     moved, so bump the model's revision in bemsweep/sweep/config.py (old records are then
     not reused) and record the new values and revisions here, with the date."""
     sc = scene_from_dict(FINGERPRINT_CASES[model])
-    assert model_family(sc) == model
+    assert model_family(sc) == FAMILY.get(model, model)
     taken_at, expected = FINGERPRINTS[model]
     rec, status, reason, _ = simulate(sc)
     assert status == "completed", reason
@@ -112,3 +129,17 @@ def test_an_integer_for_a_float_key_is_the_same_point():
                                      "time": {"t_end": 40.0}})
     assert point_id(written_int) == point_id(written_float)
     assert isinstance(written_int.wall.height, float) and isinstance(written_int.mesh.level, int)
+
+
+def test_every_component_with_a_revision_has_a_fingerprint():
+    """A solid or a model family that declares a revision has a fingerprint case taken at it,
+    so its results cannot move unnoticed (a solid without a revision moves with its family's)."""
+    from bemsweep.solids import SOLIDS
+    from bemsweep.sweep.config import MODEL_REVISIONS
+
+    for family, revision in MODEL_REVISIONS.items():
+        assert FINGERPRINTS[family][0][f"{family}_revision"] == revision
+    for name, solid in SOLIDS.items():
+        if solid.revision is not None:
+            assert FINGERPRINTS[name][0]["solid_revision"] == solid.revision, name
+            assert FINGERPRINT_CASES[name]["particle"]["material"] == name

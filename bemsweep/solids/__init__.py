@@ -19,8 +19,14 @@ What a coupling asks of a solid (``bemsweep.deformation.DeformationModel``; the
   order)``, the displacement under a traction and the relative imbalance removed.
 
 Each entry builds its solid from the scene, the reference mesh and the shear modulus;
-the modules load on first use, so the scene validates names without them.
+the modules load on first use, so the scene validates names without them.  An entry
+declares its revision: bumped with any change that moves its results, it is part of the
+identity of its points (``bemsweep.sweep.config.revisions``), so stored records of the
+solid's earlier numerics are never reused.
 """
+
+from dataclasses import dataclass
+from typing import Callable
 
 
 def _linear(scene, body, shear_modulus):
@@ -37,13 +43,23 @@ def _neo_hookean(scene, body, shear_modulus):
     return NeoHookeanSolid(body, shear_modulus, scene.particle.poisson_ratio)
 
 
-#: particle.material -> builder(scene, body, shear_modulus)
-SOLIDS = {"linear": _linear, "neo_hookean": _neo_hookean}
+@dataclass(frozen=True)
+class Solid:
+    build: Callable  # (scene, body, shear_modulus) -> the solid
+    # in its points' identity; None: its results move with its model family's revision only
+    # (the linear solid, whose ids predate solid revisions)
+    revision: int | None
+    split: bool  # has a response to a given traction (the paper's split needs one)
+
+
+#: particle.material -> its solid.  Revisions: neo_hookean 1 (the interior's Newton solve to
+#: 1e-6 of its load, single-precision kept LUs; records from before are not reused)
+SOLIDS = {"linear": Solid(_linear, None, split=True), "neo_hookean": Solid(_neo_hookean, 1, split=False)}
 MATERIALS = tuple(SOLIDS)
 #: the solids with a response to a given traction (the paper's split needs one)
-SPLIT_MATERIALS = ("linear",)
+SPLIT_MATERIALS = tuple(name for name, solid in SOLIDS.items() if solid.split)
 
 
 def solid_model(scene, body, shear_modulus):
     """The scene's solid on the reference mesh ``body``."""
-    return SOLIDS[scene.particle.material](scene, body, shear_modulus)
+    return SOLIDS[scene.particle.material].build(scene, body, shear_modulus)

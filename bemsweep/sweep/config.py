@@ -17,6 +17,7 @@ import numpy as np
 from bemsweep.classify import REGIMES
 from bemsweep.errors import InputError
 from bemsweep.scene import TABLES, _name, read_toml, scene_from_dict
+from bemsweep.solids import SOLIDS
 
 #: the most grid points one sweep may have (every one is validated, its mesh built, before anything runs)
 MAX_POINTS = 100_000
@@ -142,6 +143,9 @@ def revisions(scene):
     family = model_family(scene)
     if family in MODEL_REVISIONS:
         out[f"{family}_revision"] = MODEL_REVISIONS[family]
+    solid = SOLIDS[scene.particle.material]
+    if scene.is_elastic and solid.revision is not None:
+        out["solid_revision"] = solid.revision
     if not scene.particle.starts_in_shear_plane:
         out["orbit_revision"] = ORBIT_REVISION
     return out
