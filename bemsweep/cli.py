@@ -52,7 +52,8 @@ def mobility(shape, aspect_ratio, inclination, height, level, elements):
 @click.option("--out", "-o", type=click.Path(dir_okay=False), default=None, help="trajectory file (default: SCENE.nc)")
 @click.option("--save-shapes", type=int, default=0, show_default=True, help="store node positions every K records (0: never)")
 @click.option("--quiet", "-q", is_flag=True, help="no progress bar")
-def simulate(scene_file, out, save_shapes, quiet):
+@click.option("--force", is_flag=True, help="replace an existing trajectory file (never another kind of file)")
+def simulate(scene_file, out, save_shapes, quiet, force):
     """Simulate one trajectory of the scene in SCENE_FILE and write it as NetCDF."""
 
     from tqdm import tqdm
@@ -60,12 +61,17 @@ def simulate(scene_file, out, save_shapes, quiet):
     from bemsweep.classify import classify_regime
     from bemsweep.dynamics import simulate as run
     from bemsweep.scene import load_scene
-    from bemsweep.trajectory import check_writable, make_trajectory, write_dataset
+    from bemsweep.trajectory import check_writable, is_trajectory, make_trajectory, write_dataset
 
     scene = load_scene(scene_file)
     if save_shapes < 0:
         raise InputError(f"--save-shapes = {save_shapes}: must be >= 0")
     out = Path(out) if out else Path(scene_file).with_suffix(".nc")
+    if out.exists():
+        if not is_trajectory(out):
+            raise InputError(f"--out {out}: exists and is not a bemsweep trajectory; it is never replaced")
+        if not force:
+            raise InputError(f"--out {out}: exists (a trajectory); --force replaces it")
     check_writable(out)
     bar = tqdm(total=int(round(scene.time.longest / scene.time.dt)), unit="step", disable=quiet, leave=False)
 
@@ -106,7 +112,7 @@ def classify(paths, method, transient, steady_tolerance, axis_tolerance, drift_t
     phase.nc without simulating anything."""
 
     from bemsweep.classify import classify_regime
-    from bemsweep.trajectory import read_dataset, write_dataset
+    from bemsweep.trajectory import read_trajectory, write_dataset
 
     options = dict(transient=transient, steady_tolerance=steady_tolerance, axis_tolerance=axis_tolerance,
                    drift_tolerance=drift_tolerance)
@@ -116,10 +122,11 @@ def classify(paths, method, transient, steady_tolerance, axis_tolerance, drift_t
             if no_store:
                 _echo_phase(*_phase(path, method=method, **options))
             else:
-                _write_phase(path, method=method, **options)
-                click.echo(f"{path / 'phase.nc'}: re-classified")
+                before = _stored_regimes(path / "phase.nc")
+                ds = _write_phase(path, method=method, **options)
+                click.echo(f"{path / 'phase.nc'}: re-classified; {_regime_changes(before, ds)}")
             continue
-        ds = read_dataset(path)
+        ds = read_trajectory(path)
         c = classify_regime(ds, method, **options)
         rows.append((path, c))
         if not no_store:
@@ -138,7 +145,39 @@ def classify(paths, method, transient, steady_tolerance, axis_tolerance, drift_t
     if rows:
         click.echo("units: period and settled (the time the axis took to settle into its orbit) in 1/gammadot; "
                    "theta (the x-z section's inclination) and axis_to_y (the symmetry axis's angle to the "
-                   "vorticity, 90 in the shear plane) in degrees; drift (of axis_to_y) in degrees per 1/gammadot")
+                   "vorticity, 90 in the shear plane) in degrees; drift (of axis_to_y) in degrees per 1/gammadot; "
+                   "D 1; conf: the regularity of the repeats the period rests on, 1 - std / mean of their intervals "
+                   "(0.5: a single interval seen, 0: no period)")
+
+
+def _stored_regimes(path):
+    """The regime per point of a stored phase.nc ({point id: regime name}; {} without one)."""
+    from bemsweep.classify import REGIMES
+    from bemsweep.trajectory import read_dataset
+
+    if not path.exists():
+        return {}
+    try:
+        ds = read_dataset(path)
+    except (OSError, ValueError):
+        return {}
+    if "point_id" not in ds:
+        return {}
+    return {str(p): REGIMES[int(r)] for p, r in zip(ds["point_id"].values.ravel(), ds["regime"].values.ravel())}
+
+
+def _regime_changes(before, ds):
+    """What re-classifying changed, in words: the points whose regime moved."""
+    from bemsweep.classify import REGIMES
+
+    after = {str(p): REGIMES[int(r)] for p, r in zip(ds["point_id"].values.ravel(), ds["regime"].values.ravel())}
+    if not before:
+        return f"{len(after)} points (no earlier phase.nc with point ids to compare)"
+    moved = [(p, before[p], r) for p, r in after.items() if p in before and before[p] != r]
+    if not moved:
+        return f"no regime changed ({len(after)} points)"
+    listed = ", ".join(f"{p} {a} -> {b}" for p, a, b in moved[:10]) + (", ..." if len(moved) > 10 else "")
+    return f"{len(moved)} of {len(after)} points changed regime: {listed}"
 
 
 def _phase(folder, **classifier_options):
@@ -178,7 +217,7 @@ def _echo_phase(ds, refinement=None):
 
 @cli.command()
 @click.argument("config_file", type=click.Path(dir_okay=False))
-@click.option("--out", "-o", type=click.Path(file_okay=False), required=True, help="sweep folder")
+@click.option("--out", "-o", type=click.Path(), required=True, help="sweep folder")
 @click.option("--jobs", "-j", type=int, default=None, help="local worker processes (default: all cores)")
 @click.option("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
 @click.option("--retry-failed", is_flag=True, help="run failed points again (error points always run again)")
@@ -196,6 +235,8 @@ def run(config_file, out, jobs, scheduler, retry_failed, update, quiet, dry_run)
 
     if jobs is not None and jobs < 1:
         raise InputError(f"--jobs = {jobs}: must be >= 1")
+    if Path(out).exists() and not Path(out).is_dir():
+        raise InputError(f"--out {out}: is a file; give a sweep folder (new, or one of this config's)")
     config = load_sweep(config_file)
     if dry_run:
         from bemsweep.sweep.cost import estimate

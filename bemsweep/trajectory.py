@@ -15,7 +15,7 @@ import numpy as np
 import xarray as xr
 
 from bemsweep import __version__
-from bemsweep.errors import os_faults
+from bemsweep.errors import EnvironmentFault, InputError, os_faults
 from bemsweep.interrupts import interrupt_deferred
 from bemsweep.observables import DIMENSIONS, OBSERVABLES
 
@@ -182,6 +182,32 @@ def _check_room(path, nbytes):
     with open(path, "ab", buffering=0) as f:
         f.write(bytes(nbytes))
         os.fsync(f.fileno())
+
+
+def is_trajectory(path):
+    """Whether ``path`` is a trajectory file that bemsweep wrote (a readable NetCDF file
+    with a time series of the inclination and bemsweep as its source)."""
+    try:
+        ds = read_dataset(path)
+    except (OSError, ValueError):
+        return False
+    return "inclination" in ds and "time" in ds.dims and str(ds.attrs.get("source", "")).startswith("bemsweep")
+
+
+def read_trajectory(path):
+    """A trajectory file, read whole; anything else (not NetCDF, a phase dataset) is an
+    InputError naming it."""
+    try:
+        ds = read_dataset(path)
+    except PermissionError as exc:
+        raise EnvironmentFault(f"cannot read {path}: {exc.strerror}") from None
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: not a readable NetCDF file ({' '.join(str(exc).split())})") from None
+    if "inclination" not in ds or "time" not in ds.dims:
+        kind = ("a phase dataset: classify its sweep folder instead" if "regime" in ds
+                else "no time series of the inclination")
+        raise InputError(f"{path}: not a trajectory ({kind})")
+    return ds
 
 
 def read_dataset(path, group=None):

@@ -80,3 +80,45 @@ def test_a_second_run_on_a_locked_folder_is_refused_and_writes_nothing(tmp_path,
         code, _, err = run_cli(capsys, "run", cfg, "--out", out, "-j", 1, "-q")
     assert code == 2 and err.strip() == f"bemsweep: error: --out {out}: another bemsweep run is using it"
     assert sorted(p.name for p in out.iterdir()) == [".lock"]  # no sweep.toml, no runs/
+
+
+def test_no_surprises_bad_files_are_one_line_and_nothing_is_overwritten(tmp_path, capsys):
+    """classify on a text file or on a phase dataset, simulate onto an existing file, run
+    --out onto a file: one line, exit 2, the file untouched; --force replaces a trajectory
+    only; classify DIR says which regimes moved; the grid phase.nc names each point's record."""
+    import xarray as xr
+
+    notes = tmp_path / "notes.txt"
+    notes.write_text("my notes\n")
+    code, _, err = run_cli(capsys, "classify", notes)
+    assert code == 2 and err.startswith(f"bemsweep: error: {notes}: not a readable NetCDF file") and \
+        len(err.strip().splitlines()) == 1
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(TINY)
+    out = tmp_path / "out"
+    run_ok(capsys, "run", cfg, "--out", out, "-j", "1", "-q")
+    code, _, err = run_cli(capsys, "classify", out / "phase.nc")
+    assert code == 2 and err.strip() == (f"bemsweep: error: {out / 'phase.nc'}: not a trajectory (a phase dataset: "
+                                         "classify its sweep folder instead)")
+    code, _, err = run_cli(capsys, "run", cfg, "--out", notes, "-q")
+    assert code == 2 and err.strip() == (f"bemsweep: error: --out {notes}: is a file; give a sweep folder (new, or "
+                                         "one of this config's)")
+    ph = xr.load_dataset(out / "phase.nc")
+    for pid in ph.point_id.values.ravel():  # each grid point names its record
+        assert (out / "runs" / f"{pid}.nc").exists()
+    text = run_ok(capsys, "classify", out, "--transient", "0.9")
+    assert "points changed regime:" in text or "no regime changed" in text
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[particle]\nshape = "prolate"\n[mesh]\nlevel = 0\n[time]\nt_end = 0.2\ndt = 0.1\n')
+    code, _, err = run_cli(capsys, "simulate", scene, "--out", notes, "-q")
+    assert code == 2 and "exists and is not a bemsweep trajectory; it is never replaced" in err
+    code, _, err = run_cli(capsys, "simulate", scene, "--out", notes, "-q", "--force")
+    assert code == 2 and notes.read_text() == "my notes\n"
+    traj = tmp_path / "traj.nc"
+    run_ok(capsys, "simulate", scene, "--out", traj, "-q")
+    stamp = traj.stat().st_mtime_ns
+    code, _, err = run_cli(capsys, "simulate", scene, "--out", traj, "-q")
+    assert code == 2 and err.strip() == f"bemsweep: error: --out {traj}: exists (a trajectory); --force replaces it"
+    assert traj.stat().st_mtime_ns == stamp
+    run_ok(capsys, "simulate", scene, "--out", traj, "-q", "--force")
+    assert traj.stat().st_mtime_ns != stamp

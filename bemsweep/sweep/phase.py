@@ -46,8 +46,10 @@ def build_phase(config, store, **classifier_options):
     status = np.zeros(shape, dtype=np.int8)
     values = {k: np.full(shape, np.nan) for k in VALUE_ATTRS}
     reasons = np.full(shape, "", dtype=object)
+    ids = np.full(shape, "", dtype=object)
     for idx, scene in config.points():
-        found = _point(results, point_id(scene))
+        ids[idx] = point_id(scene)
+        found = _point(results, ids[idx])
         if found is None:
             reasons[idx] = "not run"
             continue
@@ -60,6 +62,7 @@ def build_phase(config, store, **classifier_options):
         "regime": (dims, regime, REGIME_ATTRS),
         "status": (dims, status, STATUS_ATTRS),
         "reason": (dims, reasons.astype(str), {"long_name": "why a point is unclassified, failed or an error"}),
+        "point_id": (dims, ids.astype(str), POINT_ID_ATTRS),
         **{k: (dims, v, VALUE_ATTRS[k]) for k, v in values.items()},
         **_vector_values(config.axes),
     }
@@ -99,6 +102,7 @@ VALUE_ATTRS = _value_attrs()
 
 
 REGIME_ATTRS = flag_attrs()
+POINT_ID_ATTRS = {"long_name": "the point's record: runs/<point_id>.nc"}
 STATUS_ATTRS = {"long_name": "run status", "units": "1", "flag_values": np.arange(len(STATUS), dtype=np.int8),
                 "flag_meanings": " ".join(STATUS)}
 
@@ -196,8 +200,7 @@ def _refinement(config, spec, brackets, results):
         data[a.name] = ("points", values[np.array([idx[i] for idx, *_ in rows], dtype=int)], attrs)
     axis = next(a for a in config.axes if a.key == spec.axis)
     data[axis.name] = ("points", np.array([v for _, v, *_ in rows], dtype=float), _axis_attrs(axis))
-    data["point_id"] = ("points", np.array([pid for _, _, pid, _ in rows], dtype=str),
-                        {"long_name": "the point's record: runs/<point_id>.nc"})
+    data["point_id"] = ("points", np.array([pid for _, _, pid, _ in rows], dtype=str), POINT_ID_ATTRS)
     data["regime"] = ("points", np.array([f[1] for *_, f in rows], dtype=np.int8), REGIME_ATTRS)
     data["status"] = ("points", np.array([f[0] for *_, f in rows], dtype=np.int8), STATUS_ATTRS)
     for k, attrs in VALUE_ATTRS.items():
