@@ -274,6 +274,51 @@ def run(config_file, out, jobs, scheduler, retry_failed, update, quiet, dry_run)
 
 
 @cli.command()
+@click.argument("folder", type=click.Path(exists=True, file_okay=False))
+@click.argument("point", nargs=-1)
+@click.option("--output", "-o", type=click.Path(dir_okay=False), default=None,
+              help="draw the point's trajectory to this image (PNG or PDF)")
+def show(folder, point, output):
+    """Print one sweep point of the sweep folder FOLDER and its record: POINT is AXIS=VALUE ...
+    (an axis by its name or dotted key; one of a single value may be left out), e.g.
+    bemsweep show orbits-out tilt=45 capillary_number=0.3 shape=prolate wall=true."""
+    from bemsweep.sweep.phase import find_point
+    from bemsweep.trajectory import read_dataset, read_trajectory
+
+    folder = Path(folder)
+    if not (folder / "phase.nc").exists():
+        raise InputError(f"{folder}: no phase.nc (not a sweep folder, or not finished: bemsweep classify {folder})")
+    pairs = {}
+    for item in point:
+        key, sep, value = item.partition("=")
+        if not sep or not key or not value:
+            raise InputError(f"{item}: must be AXIS=VALUE, e.g. tilt=45")
+        pairs[key] = value
+    phase = read_dataset(folder / "phase.nc")
+    if "point_id" not in phase:
+        raise InputError(f"{folder / 'phase.nc'}: made before phase.nc named each point's record; "
+                         f"bemsweep classify {folder} rebuilds it")
+    at = phase.isel(find_point(phase, pairs))
+    from bemsweep.classify import REGIMES
+
+    record = folder / "runs" / f"{at['point_id'].item()}.nc"
+    for d in phase["regime"].dims:
+        click.echo(f"{d:<24} {at[d].item()}")
+    click.echo(f"{'record':<24} {record}{'' if record.exists() else ' (not run yet)'}")
+    click.echo(f"{'regime':<24} {REGIMES[int(at['regime'])]}" + (f" ({at['reason'].item()})" if at['reason'].item() else ""))
+    for name in ("period", "settle_time", "vorticity_angle_least", "vorticity_angle_largest", "axis_drift",
+                 "inclination_least", "inclination_largest", "deformation_mean", "height_drift"):
+        if name in at and np.isfinite(float(at[name])):
+            click.echo(f"{name:<24} {float(at[name]):.6g} {at[name].attrs.get('units', '')}")
+    if output:
+        from bemsweep.plotting import plot_trajectory
+
+        if not record.exists():
+            raise InputError(f"{record}: the point has no record yet (bemsweep run goes on)")
+        click.echo(plot_trajectory(read_trajectory(record), output))
+
+
+@cli.command()
 @click.argument("file", type=click.Path(exists=True, dir_okay=False))
 @click.option("--output", "-o", type=click.Path(dir_okay=False), default=None,
               help="image, PNG or PDF  [default: phase.png; none if --animate or --rheology is given without -o]")

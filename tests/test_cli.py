@@ -122,3 +122,22 @@ def test_no_surprises_bad_files_are_one_line_and_nothing_is_overwritten(tmp_path
     assert traj.stat().st_mtime_ns == stamp
     run_ok(capsys, "simulate", scene, "--out", traj, "-q", "--force")
     assert traj.stat().st_mtime_ns != stamp
+
+
+def test_show_finds_a_map_point_and_draws_its_trajectory(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(TINY)
+    out = tmp_path / "out"
+    run_ok(capsys, "run", cfg, "--out", out, "-j", "1", "-q")
+    image = tmp_path / "point.png"
+    text = run_ok(capsys, "show", out, "particle.aspect_ratio=0.8", "-o", image)
+    lines = dict(line.split(None, 1) for line in text.strip().splitlines()[:-1])
+    assert lines["aspect_ratio"] == "0.8" and lines["regime"].split()[0] in ("tumbling", "unclassified")
+    assert lines["record"].endswith(".nc") and (tmp_path / lines["record"]).exists()
+    assert image.read_bytes()[:4] == b"\x89PNG"
+    code, _, err = run_cli(capsys, "show", out, "aspect_ratio=0.6")
+    assert code == 2 and err.strip() == "bemsweep: error: aspect_ratio = 0.6: not a grid value (one of 0.5, 0.8)"
+    code, _, err = run_cli(capsys, "show", out)
+    assert code == 2 and err.strip() == "bemsweep: error: aspect_ratio: give its value (one of 0.5, 0.8)"
+    code, _, err = run_cli(capsys, "show", out, "tilt=3")
+    assert code == 2 and err.strip() == "bemsweep: error: tilt: not an axis of this sweep (axes: aspect_ratio)"

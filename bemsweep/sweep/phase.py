@@ -5,6 +5,7 @@ import datetime as _dt
 import numpy as np
 import xarray as xr
 
+from bemsweep.errors import InputError
 from bemsweep.observables import PHASE_FIELDS
 from bemsweep.regimes import flag_attrs
 from bemsweep.sweep.config import TransitionSpec, point_id
@@ -208,3 +209,45 @@ def _refinement(config, spec, brackets, results):
     data["reason"] = ("points", np.array([f[2] for *_, f in rows], dtype=str),
                       {"long_name": "why a point is unclassified, failed or an error"})
     return xr.Dataset(data)
+
+
+def find_point(phase, pairs):
+    """The grid index of the point of ``phase`` (a grid phase dataset) that ``pairs``
+    ({axis: value}, an axis by its name or its sweep key, a value as written in TOML or a
+    bare word) names; an axis with one value may be left out.  A missing or unknown axis or
+    value is an InputError naming the axis and its values."""
+    import tomllib
+
+    dims = list(phase["regime"].dims)
+    names = {d: d for d in dims} | {phase[d].attrs.get("sweep_key", d): d for d in dims}
+    chosen = {}
+    for key, text in pairs.items():
+        if key not in names:
+            raise InputError(f"{key}: not an axis of this sweep (axes: {', '.join(dims)})")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text  # a bare word: a choice such as prolate
+        chosen[names[key]] = value
+    index = {}
+    for d in dims:
+        values = phase[d].values
+        shown = ", ".join(map(str, values))
+        if d not in chosen:
+            if len(values) > 1:
+                raise InputError(f"{d}: give its value (one of {shown})")
+            index[d] = 0
+            continue
+        hits = [i for i, v in enumerate(values) if _same_value(v, chosen[d])]
+        if not hits:
+            raise InputError(f"{d} = {chosen[d]!r}: not a grid value (one of {shown})")
+        index[d] = hits[0]
+    return index
+
+
+def _same_value(grid_value, value):
+    if isinstance(value, bool) or isinstance(grid_value, (bool, np.bool_)):
+        return bool(grid_value) == value if isinstance(value, bool) else False
+    if isinstance(value, (int, float)) and np.issubdtype(np.asarray(grid_value).dtype, np.number):
+        return bool(np.isclose(float(grid_value), float(value), rtol=1e-12, atol=0.0))
+    return str(grid_value) == str(value)
