@@ -150,27 +150,28 @@ def classify(paths, method, transient, steady_tolerance, axis_tolerance, drift_t
                    "(0.5: a single interval seen, 0: no period)")
 
 
-def _stored_regimes(path):
-    """The regime per point of a stored phase.nc ({point id: regime name}; {} without one)."""
+def _regimes_by_point(ds):
+    """{point id: regime name} of a grid phase dataset ({} for one from before point ids)."""
     from bemsweep.classify import REGIMES
-    from bemsweep.trajectory import read_dataset
 
-    if not path.exists():
-        return {}
-    try:
-        ds = read_dataset(path)
-    except (OSError, ValueError):
-        return {}
     if "point_id" not in ds:
         return {}
     return {str(p): REGIMES[int(r)] for p, r in zip(ds["point_id"].values.ravel(), ds["regime"].values.ravel())}
 
 
+def _stored_regimes(path):
+    """The regime per point of a stored phase.nc ({} without a readable one)."""
+    from bemsweep.trajectory import read_dataset
+
+    try:
+        return _regimes_by_point(read_dataset(path)) if path.exists() else {}
+    except (OSError, ValueError):
+        return {}
+
+
 def _regime_changes(before, ds):
     """What re-classifying changed, in words: the points whose regime moved."""
-    from bemsweep.classify import REGIMES
-
-    after = {str(p): REGIMES[int(r)] for p, r in zip(ds["point_id"].values.ravel(), ds["regime"].values.ravel())}
+    after = _regimes_by_point(ds)
     if not before:
         return f"{len(after)} points (no earlier phase.nc with point ids to compare)"
     moved = [(p, before[p], r) for p, r in after.items() if p in before and before[p] != r]
