@@ -59,6 +59,7 @@ def simulate(scene_file, out, save_shapes, quiet, force):
     from tqdm import tqdm
 
     from bemsweep.classify import classify_regime
+    from bemsweep.dynamics import ParticleModel
     from bemsweep.dynamics import simulate as run
     from bemsweep.scene import load_scene
     from bemsweep.trajectory import check_writable, is_trajectory, make_trajectory, write_dataset
@@ -66,6 +67,7 @@ def simulate(scene_file, out, save_shapes, quiet, force):
     scene = load_scene(scene_file)
     if save_shapes < 0:
         raise InputError(f"--save-shapes = {save_shapes}: must be >= 0")
+    ParticleModel(scene).initial_state()  # the scene's own errors first (the body clear of the wall)
     out = Path(out) if out else Path(scene_file).with_suffix(".nc")
     if out.exists():
         if not is_trajectory(out):
