@@ -11,7 +11,7 @@ import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
-from bemsweep.errors import EnvironmentFault, InputError, os_faults  # noqa: E402
+from bemsweep.errors import InputError, os_faults  # noqa: E402
 from bemsweep.regimes import NAMES as REGIMES  # noqa: E402
 from bemsweep.regimes import REGISTRY  # noqa: E402
 
@@ -29,14 +29,9 @@ def plot_file(path, output, animate=None, rheology=None):
     """Plot the phase dataset or trajectory in ``path``: the still to ``output`` (if given),
     a trajectory's animation to ``animate``, a phase dataset's [eta], N1, N2 to
     ``rheology`` (if given).  Returns the paths written."""
-    try:
-        from bemsweep.trajectory import read_dataset
+    from bemsweep.trajectory import read_output
 
-        ds = read_dataset(path)
-    except PermissionError as exc:
-        raise EnvironmentFault(f"cannot read {path}: {exc.strerror}") from None
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{path}: not a readable NetCDF file ({exc})") from None
+    ds = read_output(path)
     written = []
     if rheology:
         if "intrinsic_viscosity" not in ds or "regime" not in ds:

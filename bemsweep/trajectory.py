@@ -194,15 +194,21 @@ def is_trajectory(path):
     return "inclination" in ds and "time" in ds.dims and str(ds.attrs.get("source", "")).startswith("bemsweep")
 
 
-def read_trajectory(path):
-    """A trajectory file, read whole; anything else (not NetCDF, a phase dataset) is an
-    InputError naming it."""
+def read_output(path):
+    """A NetCDF file a user named, read whole: no permission is an EnvironmentFault, a file
+    that is not NetCDF an InputError, each naming it in one line."""
     try:
-        ds = read_dataset(path)
+        return read_dataset(path)
     except PermissionError as exc:
         raise EnvironmentFault(f"cannot read {path}: {exc.strerror}") from None
     except (OSError, ValueError) as exc:
         raise InputError(f"{path}: not a readable NetCDF file ({' '.join(str(exc).split())})") from None
+
+
+def read_trajectory(path):
+    """A trajectory file, read whole; anything else (not NetCDF, a phase dataset) is an
+    InputError naming it."""
+    ds = read_output(path)
     if "inclination" not in ds or "time" not in ds.dims:
         kind = ("a phase dataset: classify its sweep folder instead" if "regime" in ds
                 else "no time series of the inclination")
