@@ -67,7 +67,8 @@ def simulate(scene_file, out, save_shapes, quiet, force):
     scene = load_scene(scene_file)
     if save_shapes < 0:
         raise InputError(f"--save-shapes = {save_shapes}: must be >= 0")
-    ParticleModel(scene).initial_state()  # the scene's own errors first (the body clear of the wall)
+    model = ParticleModel(scene)
+    model.initial_state()  # the scene's own errors first (the body clear of the wall)
     out = Path(out) if out else Path(scene_file).with_suffix(".nc")
     if out.exists():
         if not is_trajectory(out):
@@ -80,7 +81,7 @@ def simulate(scene_file, out, save_shapes, quiet, force):
     def progress(k, n):
         bar.update(k - bar.n)
 
-    record, status, reason, shapes = run(scene, progress=progress, save_shapes=save_shapes)
+    record, status, reason, shapes = run(scene, progress=progress, save_shapes=save_shapes, model=model)
     bar.close()
     ds = make_trajectory(record, scene, status, reason, shapes)
     c = classify_regime(ds)

@@ -411,10 +411,11 @@ def _unwrap(previous, angle, period):
     return angle + period * np.round((previous - angle) / period)
 
 
-def simulate(scene, progress=None, save_shapes=0):
-    """Run one trajectory.  Returns (Record, status, reason, shapes) where ``status`` is
-    "completed" or "failed" and ``shapes`` is a list of (time, lab-frame nodes)."""
-    model = ParticleModel(scene)
+def simulate(scene, progress=None, save_shapes=0, model=None):
+    """Run one trajectory (``model``: the scene's ParticleModel, if already built).  Returns
+    (Record, status, reason, shapes) where ``status`` is "completed" or "failed" and
+    ``shapes`` is a list of (time, lab-frame nodes)."""
+    model = ParticleModel(scene) if model is None else model
     ts = scene.time
     state = model.initial_state()
     step = model.scheme

@@ -428,22 +428,19 @@ def _has_axis(ds):
 def _axis_view(ax, ds, along):
     """The symmetry axis's path on the unit sphere, seen orthographically along ``along``
     ("y": from the vorticity, the shear plane face on; "x": from the flow), in the sense
-    that faces the viewer (a sense flip breaks the line), coloured by time."""
+    that faces the viewer (a sense flip breaks the line), its start and end marked."""
     p = ds["symmetry_axis"].values
     k = {"x": 0, "y": 1}[along]
     p = p * np.where(p[:, k:k + 1] < 0, -1.0, 1.0)
     u, v = (p[:, 0], p[:, 2]) if along == "y" else (p[:, 1], p[:, 2])
     flip = np.flatnonzero(np.abs(np.diff(u)) + np.abs(np.diff(v)) > 0.5) + 1
-    u, v = np.insert(u, flip, np.nan), np.insert(v, flip, np.nan)
     circle = np.linspace(0, 2 * np.pi, 200)
     ax.plot(np.cos(circle), np.sin(circle), color="0.6", lw=0.8)
-    ax.plot(u, v, color="k", lw=0.8)
-    finite = np.isfinite(p).all(axis=1)
-    if finite.any():
-        first, last = np.flatnonzero(finite)[[0, -1]]
-        pu, pv = (p[:, 0], p[:, 2]) if along == "y" else (p[:, 1], p[:, 2])
-        ax.plot(pu[first], pv[first], "o", color="C2", ms=5, label="start")
-        ax.plot(pu[last], pv[last], "s", color="C3", ms=5, label="end")
+    ax.plot(np.insert(u, flip, np.nan), np.insert(v, flip, np.nan), color="k", lw=0.8)
+    finite = np.flatnonzero(np.isfinite(p).all(axis=1))
+    if finite.size:
+        ax.plot(u[finite[0]], v[finite[0]], "o", color="C2", ms=5, label="start")
+        ax.plot(u[finite[-1]], v[finite[-1]], "s", color="C3", ms=5, label="end")
     if along == "y":
         ax.set_xlabel("x (flow)", fontsize=8)
         ax.set_title("axis seen from the vorticity\n(rim: in the shear plane)", fontsize=8)

@@ -403,8 +403,8 @@ class Accepted(Exception):
     """Raised by the stand-ins once validation has passed: stands for exit 0."""
 
 
-def _fake_simulate(scene, progress=None, save_shapes=0):
-    bemsweep.dynamics.ParticleModel(scene).initial_state()  # what the real one checks first
+def _fake_simulate(scene, progress=None, save_shapes=0, model=None):
+    (model or bemsweep.dynamics.ParticleModel(scene)).initial_state()  # what the real one checks first
     raise Accepted
 
 
