@@ -65,6 +65,15 @@ REMAINDER_STOKESLET_TRACTION = 14
 REMAINDER_DOUBLE_LAYER = 15
 REMAINDER_PRESSURE = 16
 NO_KERNEL = -1
+#: the assembly registry: kernels integrated by an assembler of their own, not pair by pair
+#: (id -> (assembler, its kind)).  The channel's remainder is smooth in the slit (the far
+#: rule everywhere) and its table is narrowed to a target's height once per target.
+OWN_ASSEMBLIES = {
+    REMAINDER_SINGLE_LAYER: (channel.assemble_remainder, channel.VELOCITY),
+    REMAINDER_STOKESLET_TRACTION: (channel.assemble_remainder, channel.TRACTION),
+    REMAINDER_DOUBLE_LAYER: (channel.assemble_remainder, channel.DOUBLE_LAYER),
+    REMAINDER_PRESSURE: (channel.assemble_remainder, channel.PRESSURE),
+}
 #: operator name -> (free-space kernel id, near-field factor); a boundary names each one's
 #: image kernels.  A 1/r^2 kernel needs its near field resolved further out than a 1/r one
 #: for the same accuracy: its threshold is the quadrature's near_ratio times the factor.
@@ -115,14 +124,6 @@ def evaluate_pair(kernel, x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
         return channel.upper_double_layer_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     elif kid == UPPER_PRESSURE:
         return channel.upper_pressure_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
-    elif kid == REMAINDER_SINGLE_LAYER:
-        return channel.remainder_single_layer_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
-    elif kid == REMAINDER_STOKESLET_TRACTION:
-        return channel.remainder_stokeslet_traction_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
-    elif kid == REMAINDER_DOUBLE_LAYER:
-        return channel.remainder_double_layer_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
-    elif kid == REMAINDER_PRESSURE:
-        return channel.remainder_pressure_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
     return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
@@ -563,6 +564,10 @@ class Discretisation:
         def run(kernel, part):  # the kernel with an image part, or an image part alone
             opts = (self.ndof, float(q.near_ratio * factor), int(q.max_depth), float(part.mirror if part else 0.0))
             own = np.asarray(part.params, dtype=float) if part is not None and len(part.params) else params
+            if part is not None and part.kernel in OWN_ASSEMBLIES:
+                assembler, kind = OWN_ASSEMBLIES[part.kernel]
+                pts, nrm, w, phi = self.far_rule
+                return assembler(kind, own, targets, pts, nrm, w, phi, self.dofs, self.ndof)
             return assemble(kernel_marker(kernel), kernel_marker(part.kernel if part else NO_KERNEL), own,
                             targets, geom, sing, far, opts)
 

@@ -32,13 +32,13 @@ def test_the_interpolated_kernels_against_the_fourier_reference(channels):
         n = rng.normal(size=3)
         n /= np.linalg.norm(n)
         ref = remainder((x - [y[0], y[1], 0])[None], y[2], H)[0]
-        got = np.reshape(kernels.remainder_single_layer_pair(*x, *y, *n, tables["velocity"], 0.0), (3, 3))
+        got = np.reshape(kernels.remainder_pair(kernels.VELOCITY, x, y, n, tables["velocity"]), (3, 3))
         errors["velocity"] = max(errors["velocity"], np.abs(got - ref).max() / np.abs(ref).max())
         T = np.einsum("ijk,k->ij", remainder_stress((y - [x[0], x[1], 0])[None], x[2], H)[0], n)  # at y, force at x
-        got = np.reshape(kernels.remainder_stokeslet_traction_pair(*x, *y, *n, tables["stress"], 0.0), (3, 3))
+        got = np.reshape(kernels.remainder_pair(kernels.TRACTION, x, y, n, tables["stress"]), (3, 3))
         errors["stress"] = max(errors["stress"], np.abs(got - T).max() / np.abs(T).max())
         P = -np.einsum("iji->j", remainder_stress((x - [y[0], y[1], 0])[None], y[2], H)[0]) / 3.0
-        got = np.array(kernels.remainder_pressure_pair(*x, *y, *n, tables["pressure"], 0.0))[:3]
+        got = np.array(kernels.remainder_pair(kernels.PRESSURE, x, y, n, tables["pressure"]))[:3]
         errors["pressure"] = max(errors["pressure"], np.abs(got - P).max() / np.abs(P).max())
         upper = correction((x - [y[0], y[1], 0])[None], y[2], H, "upper", WaveGrid(60.0 / (2 * H - x[2] - y[2])))[0]
         got = np.reshape(kernels.upper_single_layer_pair(*x, *y, *n, np.array([H]), 0.0), (3, 3))
@@ -128,3 +128,29 @@ def test_both_walls_are_drawn_around_the_outlines():
     low, high = ax.get_ylim()
     plt.close(fig)
     assert {"wall z = 0", "wall z = 6"} <= lines and low < 0.0 and high > 6.0
+
+
+@pytest.mark.parametrize("operator, kind, table", [("single_layer", kernels.VELOCITY, "velocity"),
+                                                   ("double_layer", kernels.DOUBLE_LAYER, "stress"),
+                                                   ("stokeslet_traction", kernels.TRACTION, "stress")])
+def test_the_remainders_assembly_is_its_pair_form_summed_by_the_far_rule(channels, operator, kind, table):
+    """An exact identity: the assembler narrows the table once per target and reorders the
+    sums, nothing else (measured 2e-16 of the largest entry)."""
+    from bemsweep.operators import Discretisation
+
+    channel = channels[8.0]
+    disc = Discretisation(place(icosphere(1), height=2.0), 1)
+    part = channel.images(operator)[-1]
+    A = disc.assemble(operator, boundary=type("Remainder", (), {"images": lambda self, op: (part,)})())
+    A -= disc.assemble(operator)  # the free-space kernel, which an image part alone is assembled with
+    pts, nrm, w, phi = disc.far_rule
+    params = np.asarray(part.params)
+    expected = np.zeros_like(A)
+    for t, x in enumerate(disc.targets[:12]):
+        for e in range(disc.mesh.n_elements):
+            for q in range(w.shape[1]):
+                k = np.reshape(kernels.remainder_pair(kind, x, pts[e, q], nrm[e, q], params), (3, 3))
+                for a, dof in enumerate(disc.dofs[e]):
+                    expected[3 * t:3 * t + 3, 3 * dof:3 * dof + 3] += w[e, q] * phi[q, a] * k
+    rows = slice(0, 36)
+    assert np.abs(A[rows] - expected[rows]).max() < 1e-13 * np.abs(expected[rows]).max()

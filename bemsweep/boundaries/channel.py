@@ -27,9 +27,9 @@ class ChannelWalls(Boundary):
     revision = 1
     mesh_keys = ("gap_ratio",)
     invariant = False
-    # a step's assembly against unbounded flow's: the interpolated remainder dominates (level 2:
-    # single layer ~26x the plane wall's, double layer ~21x); the runner's ordering only
-    cost_factor = 40.0
+    # a step against unbounded flow's (the runner's ordering only): a level-2 neo-Hookean step
+    # takes ~2.5x the plane wall's (0.26 s against 0.11 s), whose factor is 2
+    cost_factor = 5.0
 
     def __init__(self, gap, reach):
         self.gap_width = float(gap)

@@ -2,11 +2,14 @@
 the upper wall z = H (the lower wall's, mirrored in z = H / 2), and the smooth remainder
 interpolated from its table (``bemsweep.boundaries.slit_fourier``).
 
-Pair forms as in :mod:`bemsweep.kernels.stokes`.  ``params`` of the upper image: [H]; of
-the remainder: a table (:func:`table_params`): [H, n_rho, n_z, d_rho, d_z, then the
-field point (rho, 0, z)'s components for the force at (0, 0, z0), rho-, z-, z0-major, 9 per
-node for the velocity, 27 for the stress, 3 for the pressure].  A pair is rotated about z
-onto that axis and back.
+The upper image: pair forms as in :mod:`bemsweep.kernels.stokes`, ``params`` [H].  The
+remainder: an assembler of its own (:func:`assemble_remainder`, in the assembly registry of
+``bemsweep.operators``), which narrows the table to the target's height once per target;
+:func:`remainder_pair` is one pair of it, the reference for tests.  ``params`` of the
+remainder: a table (:func:`table_params`): [H, n_rho, n_z, d_rho, d_z, then the field
+point (rho, 0, z)'s components for the force at (0, 0, z0), rho-, z-, z0-major, the
+non-zero ones of the velocity, the stress or the pressure].  A pair is rotated about z onto
+that axis and back.
 """
 
 import numba as nb
@@ -85,78 +88,66 @@ def _stencil(x, h, n):
                t * t1 * t2 * t4 * t5 / 12.0, t * t1 * t2 * t3 * t5 / -24.0, t * t1 * t2 * t3 * t4 / 120.0)
 
 
+#: what a remainder assembly integrates (:func:`assemble_remainder`)
+VELOCITY, PRESSURE, TRACTION, DOUBLE_LAYER = 0, 1, 2, 3
+
+
+#: the narrowed table's components per node, padded to whole vectors (AVX-512: 8 doubles)
+PAD = 8
+
+
 @nb.njit(**_JIT)
-def _nodes(params, rho, z, z0):
-    """The stencil of (rho, z, z0): first indices and weights, and the table's sizes."""
+def _width(params):
+    """Stored components per node, and the narrowed table's (padded to PAD)."""
+    n_rho, n_z = int(params[1]), int(params[2])
+    C = (params.shape[0] - HEADER) // (n_rho * n_z * n_z)
+    return C, (C + PAD - 1) // PAD * PAD
+
+
+@nb.njit(**_JIT)
+def _narrowed(params, height, at_source, out):
+    """The table at one height by the 6-point rule, (other height, rho, padded component)
+    flat in ``out``: the field point's height (``at_source`` False) or the force's.  An
+    assembly's target fixes one of the two heights, so this is done once per target and
+    each pair interpolates in two dimensions only (36 nodes, not 216: the same sums,
+    reordered)."""
+    n_rho, n_z = int(params[1]), int(params[2])
+    C, P = _width(params)
+    i, w = _stencil(height, params[4], n_z)
+    out[:] = 0.0
+    for j in range(n_z):
+        for r in range(n_rho):
+            o = (j * n_rho + r) * P
+            for b in range(STENCIL):
+                if at_source:  # z = j, z0 = i + b
+                    at = HEADER + ((r * n_z + j) * n_z + i + b) * C
+                else:  # z = i + b, z0 = j
+                    at = HEADER + ((r * n_z + i + b) * n_z + j) * C
+                for c in range(C):
+                    out[o + c] += w[b] * params[at + c]
+
+
+@nb.njit(**_JIT)
+def _interpolated(params, narrow, rho, height, row, vals):
+    """``vals`` (P) = the narrowed table (:func:`_narrowed`) at (rho, the other height).  The
+    six rho nodes of a height are one contiguous block of 6 P numbers: the sum over the six
+    heights is a vector loop over it (into ``row``), then the six rho weights.  Indices are
+    unsigned: numba wraps a negative signed index, and that per-element select turned the
+    vector loads into gathers (a pair 2x slower, measured)."""
     n_rho, n_z = int(params[1]), int(params[2])
     ir, wr = _stencil(rho, params[3], n_rho)
-    iz, wz = _stencil(z, params[4], n_z)
-    i0, w0 = _stencil(z0, params[4], n_z)
-    return n_z, ir, iz, i0, wr, wz, w0
-
-
-# _velocity, _pressure and _stress_dot are one loop over the stencil, written per component
-# count: a shared loop needs an array per call, and the allocation made a pair 2.5x slower
-# (1000 ns against 400 ns measured for the velocity)
-@nb.njit(**_JIT)
-def _velocity(params, rho, z, z0):
-    """The five on-axis velocity components at (rho, z, z0)."""
-    n_z, ir, iz, i0, wr, wz, w0 = _nodes(params, rho, z, z0)
-    a0 = a1 = a2 = a3 = a4 = 0.0
-    for a in range(STENCIL):
-        for b in range(STENCIL):
-            wab = wr[a] * wz[b]
-            base = HEADER + (((ir + a) * n_z + iz + b) * n_z + i0) * 5
-            for d in range(STENCIL):
-                w = wab * w0[d]
-                at = base + 5 * d
-                a0 += w * params[at]
-                a1 += w * params[at + 1]
-                a2 += w * params[at + 2]
-                a3 += w * params[at + 3]
-                a4 += w * params[at + 4]
-    return a0, a1, a2, a3, a4
-
-
-@nb.njit(**_JIT)
-def _pressure(params, rho, z, z0):
-    n_z, ir, iz, i0, wr, wz, w0 = _nodes(params, rho, z, z0)
-    px = pz = 0.0
-    for a in range(STENCIL):
-        for b in range(STENCIL):
-            wab = wr[a] * wz[b]
-            base = HEADER + (((ir + a) * n_z + iz + b) * n_z + i0) * 2
-            for d in range(STENCIL):
-                w = wab * w0[d]
-                px += w * params[base + 2 * d]
-                pz += w * params[base + 2 * d + 1]
-    return px, pz
-
-
-@nb.njit(**_JIT)
-def _stress_dot(params, rho, z, z0, m0, m1, m2):
-    """B_ab = sum_c T_abc m_c on the axis (m: the normal in the axis frame), row-major: the 14
-    stored components are contracted with m as they are read."""
-    n_z, ir, iz, i0, wr, wz, w0 = _nodes(params, rho, z, z0)
-    # STRESS_COMPS: xxx xxz xyy xzx xzz yxy yyx yyz yzy zxx zxz zyy zzx zzz
-    b00 = b02 = b11 = b20 = b22 = b01 = b10 = b12 = b21 = 0.0
-    for a in range(STENCIL):
-        for b in range(STENCIL):
-            wab = wr[a] * wz[b]
-            base = HEADER + (((ir + a) * n_z + iz + b) * n_z + i0) * 14
-            for d in range(STENCIL):
-                w = wab * w0[d]
-                t = base + 14 * d
-                b00 += w * (params[t] * m0 + params[t + 1] * m2)
-                b01 += w * params[t + 2] * m1
-                b02 += w * (params[t + 3] * m0 + params[t + 4] * m2)
-                b10 += w * params[t + 5] * m1
-                b11 += w * (params[t + 6] * m0 + params[t + 7] * m2)
-                b12 += w * params[t + 8] * m1
-                b20 += w * (params[t + 9] * m0 + params[t + 10] * m2)
-                b21 += w * params[t + 11] * m1
-                b22 += w * (params[t + 12] * m0 + params[t + 13] * m2)
-    return b00, b01, b02, b10, b11, b12, b20, b21, b22
+    iz, wz = _stencil(height, params[4], n_z)
+    P = np.uint64(vals.shape[0])
+    s = np.uint64(n_rho) * P
+    at = np.uint64(iz * n_rho + ir) * P
+    two, three, four, five = np.uint64(2), np.uint64(3), np.uint64(4), np.uint64(5)
+    for k in range(np.uint64(STENCIL) * P):
+        row[k] = ((wz[0] * narrow[at + k] + wz[1] * narrow[at + s + k])
+                  + (wz[2] * narrow[at + two * s + k] + wz[3] * narrow[at + three * s + k])
+                  + (wz[4] * narrow[at + four * s + k] + wz[5] * narrow[at + five * s + k]))
+    for c in range(P):
+        vals[c] = ((wr[0] * row[c] + wr[1] * row[P + c]) + (wr[2] * row[two * P + c] + wr[3] * row[three * P + c])
+                   + (wr[4] * row[four * P + c] + wr[5] * row[five * P + c]))
 
 
 @nb.njit(**_JIT)
@@ -180,29 +171,72 @@ def _rotated(A, c, s):
 
 
 @nb.njit(**_JIT)
-def remainder_single_layer_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
-    """R_ij(x; y): the velocity at x of the force at y."""
-    rho, c, s = _axis(x0 - y0, x1 - y1)
-    xx, xz, yy, zx, zz = _velocity(params, rho, x2, y2)
-    return _rotated((xx, 0.0, xz, 0.0, yy, 0.0, zx, 0.0, zz), c, s)
+def _remainder(kind, params, narrow, row, vals, x0, x1, y0, y1, y2, n0, n1, n2):
+    """The remainder of ``kind`` at the pair (x; y) (y on the surface, n its normal) from the
+    table narrowed to the target x's height, as a row-major 9-tuple:
+    VELOCITY R_ij(x; y), the velocity at x of the force at y; PRESSURE, row 0: P_j(x; y);
+    TRACTION T_ijk(y; x) n_k, the stress at y of the force at x; DOUBLE_LAYER, its transpose."""
+    if kind == VELOCITY or kind == PRESSURE:
+        rho, c, s = _axis(x0 - y0, x1 - y1)
+    else:
+        rho, c, s = _axis(y0 - x0, y1 - x1)
+    _interpolated(params, narrow, rho, y2, row, vals)
+    if kind == VELOCITY:
+        return _rotated((vals[0], 0.0, vals[1], 0.0, vals[2], 0.0, vals[3], 0.0, vals[4]), c, s)
+    if kind == PRESSURE:
+        return (c * vals[0], s * vals[0], vals[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    # B_ab = sum_c T_abc m_c on the axis, m the normal in the axis frame; STRESS_COMPS:
+    # xxx xxz xyy xzx xzz yxy yyx yyz yzy zxx zxz zyy zzx zzz
+    m0, m1, m2 = c * n0 + s * n1, -s * n0 + c * n1, n2
+    B = _rotated((vals[0] * m0 + vals[1] * m2, vals[2] * m1, vals[3] * m0 + vals[4] * m2,
+                  vals[5] * m1, vals[6] * m0 + vals[7] * m2, vals[8] * m1,
+                  vals[9] * m0 + vals[10] * m2, vals[11] * m1, vals[12] * m0 + vals[13] * m2), c, s)
+    if kind == TRACTION:
+        return B
+    return (B[0], B[3], B[6], B[1], B[4], B[7], B[2], B[5], B[8])
 
 
 @nb.njit(**_JIT)
-def remainder_stokeslet_traction_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
-    """T_ijk(y; x) n_k(y): the remainder's stress at y of the force at x."""
-    rho, c, s = _axis(y0 - x0, y1 - x1)
-    return _rotated(_stress_dot(params, rho, y2, x2, c * n0 + s * n1, -s * n0 + c * n1, n2), c, s)
+def remainder_pair(kind, x, y, n, params):
+    """One pair of :func:`_remainder` (x, y, n 3-vectors): the kernel as a reference, for
+    tests; an assembly narrows the table once per target instead."""
+    n_rho, n_z = int(params[1]), int(params[2])
+    _, P = _width(params)
+    narrow = np.empty(n_rho * n_z * P)
+    _narrowed(params, x[2], kind >= TRACTION, narrow)
+    return _remainder(kind, params, narrow, np.empty(STENCIL * P), np.empty(P), x[0], x[1], y[0], y[1], y[2], n[0], n[1], n[2])
 
 
-@nb.njit(**_JIT)
-def remainder_double_layer_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
-    k = remainder_stokeslet_traction_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps)
-    return (k[0], k[3], k[6], k[1], k[4], k[7], k[2], k[5], k[8])
-
-
-@nb.njit(**_JIT)
-def remainder_pressure_pair(x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
-    """Row 0: P_j(x; y), the pressure at x of the force at y."""
-    rho, c, s = _axis(x0 - y0, x1 - y1)
-    px, pz = _pressure(params, rho, x2, y2)
-    return (c * px, s * px, pz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+@nb.njit(parallel=True, **_JIT)
+def assemble_remainder(kind, params, targets, far_pts, far_nrm, far_w, far_phi, dofs, ndof):
+    """Dense matrix A (3 n_targets, 3 ndof), ``A[3i:3i+3, 3a:3a+3] = int R(x_i, y) phi_a(y)
+    dS(y)`` of the remainder of ``kind`` by the far rule (the remainder is smooth in the
+    slit: no pair is near), and the kernel evaluations per target."""
+    n_rho, n_z = int(params[1]), int(params[2])
+    _, P = _width(params)
+    nt = targets.shape[0]
+    ne, nq = far_w.shape
+    nloc = far_phi.shape[1]
+    A = np.zeros((3 * nt, 3 * ndof))
+    for t in nb.prange(nt):
+        narrow = np.empty(n_rho * n_z * P)
+        row = np.empty(STENCIL * P)
+        vals = np.empty(P)
+        acc = np.empty((nloc, 9))
+        x0, x1, x2 = targets[t, 0], targets[t, 1], targets[t, 2]
+        _narrowed(params, x2, kind >= TRACTION, narrow)
+        for e in range(ne):
+            acc[:] = 0.0
+            for q in range(nq):
+                k = _remainder(kind, params, narrow, row, vals, x0, x1, far_pts[e, q, 0], far_pts[e, q, 1],
+                               far_pts[e, q, 2], far_nrm[e, q, 0], far_nrm[e, q, 1], far_nrm[e, q, 2])
+                for a in range(nloc):
+                    wq = far_w[e, q] * far_phi[q, a]
+                    for m in range(9):
+                        acc[a, m] += wq * k[m]
+            for a in range(nloc):
+                col = 3 * dofs[e, a]
+                for i in range(3):
+                    for j in range(3):
+                        A[3 * t + i, col + j] += acc[a, 3 * i + j]
+    return A, np.full(nt, ne * nq, dtype=np.int64)
