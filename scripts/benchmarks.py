@@ -376,6 +376,67 @@ def finite_strain_step_table(levels, steps=20, repeat=3):
                   f"{lu:>7} {min(one[case]) - step:9.2f}")
 
 
+#: the channel table's cases: (label, wall table); the body: a neo-Hookean prolate r = 0.8
+CHANNEL_CASES = (("plane wall, h 3", {"height": 3.0}),
+                 ("channel H 6 (2a/H 0.33), centre", {"kind": "channel", "gap": 6.0, "height": 3.0}),
+                 ("channel H 3.33 (2a/H 0.6), centre", {"kind": "channel", "gap": 3.33, "height": 1.665}))
+
+
+def _channel_case_step(wall, level, steps):
+    """Seconds per step of one case, the least of two rounds (run in a process of its own)."""
+    from bemsweep.dynamics import simulate
+    from bemsweep.scene import scene_from_dict
+
+    def seconds(n):
+        scene = scene_from_dict({"particle": {"shape": "prolate", "aspect_ratio": 0.8, "poisson_ratio": 0.5,
+                                              "material": "neo_hookean"},
+                                 "flow": {"capillary_number": 0.1}, "wall": wall,
+                                 "effects": {"deformation_velocity": True}, "mesh": {"level": level},
+                                 "time": {"t_end": 0.05 * n, "dt": 0.05}})
+        t = time.perf_counter()
+        _, status, reason, _ = simulate(scene)
+        assert status == "completed", reason
+        return time.perf_counter() - t
+
+    seconds(1)  # compile, read the table
+    return min((seconds(1 + steps) - seconds(1)) / steps for _ in range(2))
+
+
+def channel_step_table(level=2, steps=10):
+    """A full-coupled neo-Hookean step (ros2) between two walls against the plane wall's, each
+    case in a fresh process (run in turn in one process, the cases slow each other by up to
+    50%), and the remainder's table built from an empty cache."""
+    import concurrent.futures
+    import multiprocessing
+    import tempfile
+
+    from bemsweep.boundaries.channel import ChannelWalls
+
+    print(f"\n## Channel: a full-coupled step (ros2) at level {level} between two walls against the plane "
+          "wall's (neo-Hookean prolate r = 0.8, Ca = 0.1, nu = 0.5, gamma_dot dt = 0.05)")
+    print(f"{'case':>36} {'step ms':>8} {'/ plane':>8}")
+    plane = None
+    for label, wall in CHANNEL_CASES:
+        with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+            step = pool.submit(_channel_case_step, wall, level, steps).result()
+        plane = plane or step
+        print(f"{label:>36} {1e3 * step:8.1f} {step / plane:8.2f}")
+    print(f"{'gap H':>8} {'table build s':>14}")
+    for gap in (6.0, 3.33):
+        with tempfile.TemporaryDirectory() as cache:
+            old = os.environ.get("BEMSWEEP_CACHE_DIR")
+            os.environ["BEMSWEEP_CACHE_DIR"] = cache
+            try:
+                t = time.perf_counter()
+                ChannelWalls(gap, 3.2 * 1.0).tables  # noqa: B018 - build it (a prolate r = 0.8's reach)
+                print(f"{gap:8.2f} {time.perf_counter() - t:14.1f}")
+            finally:
+                if old is None:
+                    del os.environ["BEMSWEEP_CACHE_DIR"]
+                else:
+                    os.environ["BEMSWEEP_CACHE_DIR"] = old
+
+
 #: the cases of the accuracy-against-cost table: (name, scene tables, t_end, what is measured)
 ACCURACY_CASES = {
     "neo-Hookean sphere, Ca 0.1": ({"particle": {"material": "neo_hookean", "poisson_ratio": 0.5},
@@ -461,9 +522,9 @@ def main():
     ap.add_argument("--plot", default="bench-step-cost.png", help="where to draw the step cost against N")
     ap.add_argument("--sweep", nargs="*", default=["configs/quick.toml"], metavar="CONFIG",
                     help="sweeps whose 2-job parallel efficiency to measure (configs/paper.toml: ~8 min)")
-    ap.add_argument("--only", choices=("step", "lagged", "finite-strain", "accuracy", "skfem"),
+    ap.add_argument("--only", choices=("step", "lagged", "finite-strain", "accuracy", "skfem", "channel"),
                     help="run only the coupled-step table (levels 1-3), the split's lagged-update table or the "
-                         "neo-Hookean step against the linear one (levels 1-2)")
+                         "neo-Hookean step against the linear one (levels 1-2), or the channel's step")
     args = ap.parse_args()
     repeat = 1 if args.quick else 3
     if args.only == "step":
@@ -474,6 +535,8 @@ def main():
         return finite_strain_step_table((1, 2))
     if args.only == "accuracy":
         return accuracy_cost_table()
+    if args.only == "channel":
+        return channel_step_table()
     if args.only == "skfem":
         from bench_skfem import skfem_assembly_table
 
@@ -485,6 +548,7 @@ def main():
     step_cost_table((1, 2, 3) if args.quick else (1, 2, 3, 4), args.plot)
     lagged_update_table()
     finite_strain_step_table((1, 2))
+    channel_step_table()
     accuracy_cost_table()
     stokeslet_table(8000, repeat)
     sweep_efficiency_table(args.sweep, 1 if args.quick else 2)

@@ -154,3 +154,51 @@ def test_the_remainders_assembly_is_its_pair_form_summed_by_the_far_rule(channel
                     expected[3 * t:3 * t + 3, 3 * dof:3 * dof + 3] += w[e, q] * phi[q, a] * k
     rows = slice(0, 36)
     assert np.abs(A[rows] - expected[rows]).max() < 1e-13 * np.abs(expected[rows]).max()
+
+
+def _soft_sphere_run(wall, t_end=2.0):
+    """A neo-Hookean sphere (incompressible, Ca 0.1, full coupling) at level 1, gammadot dt 0.05."""
+    from bemsweep.dynamics import simulate
+
+    scene = scene_from_dict({"particle": {"material": "neo_hookean", "poisson_ratio": 0.5},
+                             "flow": {"capillary_number": 0.1}, "wall": wall,
+                             "effects": {"deformation_velocity": True}, "mesh": {"level": 1},
+                             "time": {"t_end": t_end, "dt": 0.05}})
+    record, status, reason, _ = simulate(scene)
+    assert status == "completed", reason
+    return record
+
+
+@pytest.fixture(scope="module")
+def migration():
+    return {h: _soft_sphere_run({"kind": "channel", "gap": 4.0, "height": h}) for h in (1.6, 2.0, 2.4)}
+
+
+def test_a_soft_sphere_migrates_to_the_centre_plane_and_one_on_it_stays_there(migration):
+    """Deformation breaks the reversibility that holds a rigid sphere on its streamline: a
+    soft one drifts to the centre plane (2a/H = 0.5); on the plane it stays by the symmetry
+    (x, z) -> (-x, H - z), which also makes the drifts from h and H - h opposite."""
+    below, centre, above = (np.array(migration[h].velocity)[:, 2] for h in (1.6, 2.0, 2.4))
+    heights = np.array(migration[1.6].centroid)[:, 2]
+    settled = np.array(migration[1.6].time) >= 0.5
+    assert np.all(below[settled] > 0.0) and np.all(np.diff(heights) >= 0.0)
+    # regression value (this code at level 1, b9699c5): 0.01987 gammadot a at t = 2
+    assert 0.018 < below[-1] < 0.022, below[-1]
+    # the symmetry holds to the solid's Newton tolerance: measured |U_z| 5.4e-10 on the plane,
+    # its height 1.9e-10 off, and the two drifts opposite to 6.2e-8 (3e-6 of their size)
+    assert np.abs(centre).max() < 1e-9, np.abs(centre).max()
+    assert np.abs(np.array(migration[2.0].centroid)[:, 2] - 2.0).max() < 4e-10
+    assert np.abs(above + below).max() < 1.5e-7, np.abs(above + below).max()
+
+
+def test_confinement_deforms_the_soft_sphere_more_and_tilts_it_less_as_a_over_H_cubed():
+    """At the centre plane, D rises and the inclination falls with confinement 2a/H and both
+    tend to the unbounded values as H grows, as (a/H)^3 (measured at 2a/H = 0.125, 0.25:
+    D + 4.2e-4, + 3.26e-3 on the unbounded 0.1234; the inclination - 0.026, - 0.205 degree)."""
+    free = _soft_sphere_run({})
+    runs = {H: _soft_sphere_run({"kind": "channel", "gap": H, "height": H / 2}) for H in (8.0, 16.0)}
+    dD = {H: float(r.taylor_deformation[-1] - free.taylor_deformation[-1]) for H, r in runs.items()}
+    dtheta = {H: float(r.inclination[-1] - free.inclination[-1]) for H, r in runs.items()}
+    assert all(v > 0 for v in dD.values()) and all(v < 0 for v in dtheta.values())
+    orders = np.log2(dD[8.0] / dD[16.0]), np.log2(dtheta[8.0] / dtheta[16.0])  # measured 2.96, 2.98
+    assert all(2.5 < p < 3.5 for p in orders), orders
