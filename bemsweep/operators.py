@@ -5,7 +5,8 @@ collocation points; :func:`assemble` integrates one kernel against every density
 shape function, for every collocation point, choosing the singular, near or far rule
 per pair.  A boundary's image kernels (``bemsweep.boundaries``) are separate parts, so
 unbounded flow never evaluates them, and each part's near field is judged from the
-target's image in the part's mirror plane.
+target's image in the part's mirror plane; one pass takes up to two of them (the channel's
+two walls), a kernel of the assembly registry (:data:`OWN_ASSEMBLIES`) its own routine.
 """
 
 from collections import Counter
@@ -88,9 +89,14 @@ OPERATORS = {
     "single_layer_pressure": (PRESSURE, 1.5),
 }
 
+#: operators whose free-space kernel takes params of its own (a boundary part with params
+#: then gets a pass of its own)
+PARAMETRISED = {"kelvin_traction"}
+
 #: operator assemblies so far in this process, by name (a boundary's images add "+image"):
 #: lets a test prove that an effect a scene does not ask for is never computed
 ASSEMBLY_COUNTS = Counter()
+
 
 @nb.njit(**_JIT)
 def evaluate_pair(kernel, x0, x1, x2, y0, y1, y2, n0, n1, n2, params, eps):
@@ -245,12 +251,14 @@ NEAR, FAR, SINGULAR = 0, 1, 2  # the rule of one (element, target) pair
 
 
 @nb.njit(**_JIT)
-def _far_lanes(kernel, image_kernel, params, xs, e, far_pts, far_nrm, far_w, far_phi, mf, mi, KB, KBf, Lf):
+def _far_lanes(kernel, image_kernel, second_kernel, params, xs, e, far_pts, far_nrm, far_w, far_phi, mf, mi, ms,
+               KB, KBf, Lf):
     """``L[a, 3i + j, t] = sum_q w_q phi_a(q) K_ij(x_t, y_q)`` (``Lf`` flat) over the far
-    rule of element e for the chunk's targets ``xs`` (3, lanes), kernel and image summed,
+    rule of element e for the chunk's targets ``xs`` (3, lanes), kernel and images summed,
     each weighted by its lane mask (1 far, 0 not).  The inner loops are the vector loops:
     over lanes for the kernel, over a node's 9 x lanes block for the sums."""
     image = len(image_kernel) > 0
+    second = len(second_kernel) > 0
     lanes = mf.shape[0]  # a run-time trip count: LLVM fully unrolls a constant one and then fails to vectorise
     block = 9 * lanes  # KBf is KB (9, lanes) flat: 2-D for the kernel loop, which vectorises only so
     Lf[:] = 0.0
@@ -265,6 +273,10 @@ def _far_lanes(kernel, image_kernel, params, xs, e, far_pts, far_nrm, far_w, far
                 g = evaluate_pair(image_kernel, xs[0, t], xs[1, t], xs[2, t], y0, y1, y2, n0, n1, n2, params,
                                   1.0 - mi[t])
                 k = _madd9(k, w * mi[t], g)
+            if second:
+                g = evaluate_pair(second_kernel, xs[0, t], xs[1, t], xs[2, t], y0, y1, y2, n0, n1, n2, params,
+                                  1.0 - ms[t])
+                k = _madd9(k, w * ms[t], g)
             KB[0, t] = k[0]
             KB[1, t] = k[1]
             KB[2, t] = k[2]
@@ -282,38 +294,40 @@ def _far_lanes(kernel, image_kernel, params, xs, e, far_pts, far_nrm, far_w, far
 
 
 @nb.njit(**_JIT)
-def _classify(targets, t0, nl, centroids, sizes, ratio, mirror, sing_ptr, sing_elem, rule, rule_image):
+def _classify(targets, t0, nl, centroids, sizes, ratio, mirrors, sing_ptr, sing_elem, rule, rule_image):
     """Rule of every (element, lane) pair of the chunk starting at target t0, for the
-    kernel and for the image part (its pole the target mirrored in z = ``mirror``); lanes
-    past the last target (nl of them are real) are NEAR, which the far field masks out
-    and the near field never visits."""
+    kernel (``rule``) and for each image part (``rule_image[m]``, its pole the target
+    mirrored in z = ``mirrors[m]``); lanes past the last target (nl of them are real) are
+    NEAR, which the far field masks out and the near field never visits."""
     pole = np.empty(3)
     ne = centroids.shape[0]
     for t in range(rule.shape[1]):
         if t >= nl:
             rule[:, t] = NEAR
-            rule_image[:, t] = NEAR
+            rule_image[:, :, t] = NEAR
             continue
         i = t0 + t
         for k in range(3):
             pole[k] = targets[i, k]
         for e in range(ne):
             rule[e, t] = FAR if _is_far(pole, centroids, e, ratio * sizes[e]) else NEAR
-        pole[2] = 2.0 * mirror - pole[2]  # the image of the target
-        for e in range(ne):
-            rule_image[e, t] = FAR if _is_far(pole, centroids, e, ratio * sizes[e]) else NEAR
+        for m in range(rule_image.shape[0]):
+            pole[2] = 2.0 * mirrors[m] - targets[i, 2]  # the image of the target
+            for e in range(ne):
+                rule_image[m, e, t] = FAR if _is_far(pole, centroids, e, ratio * sizes[e]) else NEAR
         for s in range(sing_ptr[i], sing_ptr[i + 1]):
             rule[sing_elem[s], t] = SINGULAR
 
 
 @nb.njit(parallel=True, **_JIT)
-def assemble(kernel, image_kernel, params, targets, geom, sing, far, opts):
+def assemble(kernel, images, params, targets, geom, sing, far, opts):
     """Dense matrix A (3 n_targets, 3 ndof) with
-    ``A[3i:3i+3, 3a:3a+3] = int K(x_i, y) phi_a(y) dS(y)`` (+ the image kernel).
+    ``A[3i:3i+3, 3a:3a+3] = int K(x_i, y) phi_a(y) dS(y)`` (+ the image kernels).
 
-    ``kernel`` and ``image_kernel`` are :func:`kernel_marker` tuples (either may be empty:
-    no image part, or an image part alone); the image part's pole is the target mirrored in
-    the plane z = ``opts[3]``.
+    ``kernel`` and the two of ``images`` are :func:`kernel_marker` tuples (any may be empty:
+    no image part, or image parts alone); image part m's pole is the target mirrored in the
+    plane z = ``opts[3 + m]``, and each part's near field is judged and refined from its own
+    pole.
 
     Target ``i`` is singular on the elements ``sing_elem[sing_ptr[i]:sing_ptr[i+1]]``
     at their local node ``sing_local``, where the singular rule ``sing_*[local]`` applies.
@@ -325,27 +339,31 @@ def assemble(kernel, image_kernel, params, targets, geom, sing, far, opts):
     G, dofs, centroids, sizes, bases = geom
     sing_ptr, sing_elem, sing_local, sing_u, sing_v, sing_w, sing_n = sing
     far_pts, far_nrm, far_w, far_phi, base_pts, base_w = far
-    ndof, ratio, max_depth, mirror = opts
+    ndof, ratio, max_depth, mirror, second_mirror = opts
+    image_kernel, second_kernel = images
+    mirrors = np.array([mirror, second_mirror])
     nt = targets.shape[0]
     ne = G.shape[0]
     nq = far_pts.shape[1]
     nloc = dofs.shape[1]
     main = len(kernel) > 0
     wall = len(image_kernel) > 0
+    second = len(second_kernel) > 0
     A = np.zeros((3 * nt, 3 * ndof))
     evaluations = np.zeros(nt, dtype=np.int64)  # kernel calls per target, for the cost model
     for c in nb.prange((nt + LANES - 1) // LANES):
         t0 = c * LANES
         nl = min(LANES, nt - t0)
         rule = np.empty((ne, LANES), dtype=np.int8)
-        rule_image = np.empty((ne, LANES), dtype=np.int8)
-        _classify(targets, t0, nl, centroids, sizes, ratio, mirror, sing_ptr, sing_elem, rule, rule_image)
+        rule_image = np.empty((2 if second else 1, ne, LANES), dtype=np.int8)
+        _classify(targets, t0, nl, centroids, sizes, ratio, mirrors, sing_ptr, sing_elem, rule, rule_image)
         xs = np.empty((3, LANES))
         for t in range(LANES):
             for k in range(3):
                 xs[k, t] = targets[t0 + min(t, nl - 1), k]
         mf = np.empty(LANES)
         mi = np.empty(LANES)
+        ms = np.zeros(LANES)
         KB = np.empty((9, LANES))
         KBf = KB.reshape(-1)
         Lf = np.empty(9 * LANES * nloc)
@@ -353,14 +371,17 @@ def assemble(kernel, image_kernel, params, targets, geom, sing, far, opts):
             active = 0
             for t in range(LANES):
                 mf[t] = 1.0 if main and rule[e, t] == FAR else 0.0
-                mi[t] = 1.0 if wall and rule_image[e, t] == FAR else 0.0
-                active += int(mf[t] + mi[t])
+                mi[t] = 1.0 if wall and rule_image[0, e, t] == FAR else 0.0
+                if second:
+                    ms[t] = 1.0 if rule_image[1, e, t] == FAR else 0.0
+                active += int(mf[t] + mi[t] + ms[t])
             if active == 0:
                 continue
-            _far_lanes(kernel, image_kernel, params, xs, e, far_pts, far_nrm, far_w, far_phi, mf, mi, KB, KBf, Lf)
+            _far_lanes(kernel, image_kernel, second_kernel, params, xs, e, far_pts, far_nrm, far_w, far_phi, mf, mi,
+                       ms, KB, KBf, Lf)
             for t in range(nl):
                 r = 3 * (t0 + t)
-                evaluations[t0 + t] += nq * int(mf[t] + mi[t])
+                evaluations[t0 + t] += nq * int(mf[t] + mi[t] + ms[t])
                 for a in range(nloc):
                     col = 3 * dofs[e, a]
                     for i in range(3):
@@ -372,12 +393,16 @@ def assemble(kernel, image_kernel, params, targets, geom, sing, far, opts):
         pv = np.empty_like(pu)
         pw = np.empty_like(pu)
         image = np.empty(3)
+        second_image = np.empty(3)
         for t in range(nl):
             i = t0 + t
             x = targets[i]
             image[0] = x[0]
             image[1] = x[1]
             image[2] = 2.0 * mirror - x[2]
+            second_image[0] = x[0]
+            second_image[1] = x[1]
+            second_image[2] = 2.0 * second_mirror - x[2]
             count = 0
             for s in range(sing_ptr[i], sing_ptr[i + 1] if main else sing_ptr[i]):
                 loc = sing_local[s]
@@ -387,8 +412,11 @@ def assemble(kernel, image_kernel, params, targets, geom, sing, far, opts):
                 if main and rule[e, t] == NEAR:
                     count += _add_adaptive(kernel, params, x, x, G, e, bases, dofs, sizes[e], ratio, max_depth,
                                            base_pts, base_w, A, 3 * i, stack, pu, pv, pw)
-                if wall and rule_image[e, t] == NEAR:
+                if wall and rule_image[0, e, t] == NEAR:
                     count += _add_adaptive(image_kernel, params, x, image, G, e, bases, dofs, sizes[e], ratio,
+                                           max_depth, base_pts, base_w, A, 3 * i, stack, pu, pv, pw)
+                if second and rule_image[1, e, t] == NEAR:
+                    count += _add_adaptive(second_kernel, params, x, second_image, G, e, bases, dofs, sizes[e], ratio,
                                            max_depth, base_pts, base_w, A, 3 * i, stack, pu, pv, pw)
             evaluations[i] += count
     return A, evaluations
@@ -561,21 +589,33 @@ class Discretisation:
         targets = np.ascontiguousarray(targets, dtype=float)
         params = np.asarray(params, dtype=float)
 
-        def run(kernel, part):  # the kernel with an image part, or an image part alone
-            opts = (self.ndof, float(q.near_ratio * factor), int(q.max_depth), float(part.mirror if part else 0.0))
-            own = np.asarray(part.params, dtype=float) if part is not None and len(part.params) else params
-            if part is not None and part.kernel in OWN_ASSEMBLIES:
-                assembler, kind = OWN_ASSEMBLIES[part.kernel]
-                pts, nrm, w, phi = self.far_rule
-                return assembler(kind, own, targets, pts, nrm, w, phi, self.dofs, self.ndof)
-            return assemble(kernel_marker(kernel), kernel_marker(part.kernel if part else NO_KERNEL), own,
-                            targets, geom, sing, far, opts)
+        def run(kernel, slots, own):  # the kernel with up to two image parts, or image parts alone
+            mirrors = [float(part.mirror) for part in slots] + [0.0] * (2 - len(slots))
+            opts = (self.ndof, float(q.near_ratio * factor), int(q.max_depth), *mirrors)
+            markers = tuple(kernel_marker(part.kernel) for part in slots) + ((),) * (2 - len(slots))
+            return assemble(kernel_marker(kernel), markers, own, targets, geom, sing, far, opts)
 
-        fused = parts[0] if parts and not len(parts[0].params) else None  # (a part with params of its own goes alone)
-        A, evaluations = run(kid, fused)
+        def own_assembly(part):
+            assembler, kind = OWN_ASSEMBLIES[part.kernel]
+            pts, nrm, w, phi = self.far_rule
+            return assembler(kind, np.asarray(part.params, dtype=float), targets, pts, nrm, w, phi, self.dofs, self.ndof)
+
+        # one pass takes the free kernel and the first two image parts of the quadrature; it has
+        # one params array, which the free kernel reads too: parts with params of their own
+        # share it only with equal params and an operator that takes none
+        shared = [part for part in parts if part.kernel not in OWN_ASSEMBLIES][:2]
+        own = {tuple(part.params) for part in shared if len(part.params)}
+        if len(own) > 1 or (own and operator in PARAMETRISED):
+            shared, own = [part for part in shared if not len(part.params)], set()
+        A, evaluations = run(kid, shared, np.asarray(own.pop(), dtype=float) if own else params)
         evaluations = int(evaluations.sum())
-        for part in parts[1:] if fused else parts:
-            B, more = run(NO_KERNEL, part)
+        for part in parts:
+            if any(part is other for other in shared):
+                continue
+            if part.kernel in OWN_ASSEMBLIES:
+                B, more = own_assembly(part)
+            else:
+                B, more = run(NO_KERNEL, [part], np.asarray(part.params, dtype=float) if len(part.params) else params)
             A += B
             evaluations += int(more.sum())
         return (A, evaluations) if count else A
