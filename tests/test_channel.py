@@ -202,3 +202,21 @@ def test_confinement_deforms_the_soft_sphere_more_and_tilts_it_less_as_a_over_H_
     assert all(v > 0 for v in dD.values()) and all(v < 0 for v in dtheta.values())
     orders = np.log2(dD[8.0] / dD[16.0]), np.log2(dtheta[8.0] / dtheta[16.0])  # measured 2.96, 2.98
     assert all(2.5 < p < 3.5 for p in orders), orders
+
+
+@pytest.mark.parametrize("H, h", [(4.0, 1.5), (4.0, 2.5), (8.0, 2.0), (8.0, 5.0)])
+def test_a_free_sphere_moves_as_under_a_finite_plate_extrapolated_in_its_size(H, h):
+    """The upper wall as a meshed square plate of half-width 6, 12, 24 a (tests/finite_plate.py),
+    extrapolated (Aitken; the differences shrink 2.3-3x a doubling): U and Omega of a free
+    level-2 sphere in shear agree with the channel's kernel to 1.4e-4 at most (U: 8.7e-5,
+    4.6e-5, 9.0e-5, 2.6e-5; Omega: 3.4e-5, 1.4e-4, 8.4e-5, 2.5e-6), against the issue's 0.5%."""
+    from finite_plate import extrapolated, mobility_under_plate
+
+    body = place(icosphere(2), height=h)
+    channel = RigidBodySolver(body, boundary=ChannelWalls(H, 3.2)).mobility(shear_rate=1.0)
+    plates = [mobility_under_plate(body, H, half) for half in (6.0, 12.0, 24.0)]
+    U, ratio_U = extrapolated([p[0][0] for p in plates])
+    Omega, ratio_Omega = extrapolated([p[1][1] for p in plates])
+    assert 2.0 < ratio_U < 3.5 and 2.0 < ratio_Omega < 3.5, (ratio_U, ratio_Omega)
+    assert abs(U / channel.velocity[0] - 1) < 2e-4, (U, channel.velocity[0])
+    assert abs(Omega / channel.angular_velocity[1] - 1) < 3e-4, (Omega, channel.angular_velocity[1])
