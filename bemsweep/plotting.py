@@ -23,7 +23,7 @@ LINESTYLES = ("-", "--", ":", "-.")
 LEGEND_TITLE = "marker: a grid point's regime\nshading: the nearest point run"
 LABELS = {"aspect_ratio": "aspect ratio r = minor/major axis", "tilt": "tilt of the axis toward the vorticity",
           "capillary_number": "capillary number Ca = μγ̇/G",
-          "height": "centroid height h above the wall"}
+          "height": "centroid height h above the wall", "gap": "channel width H between the walls"}
 DPI = 150
 
 
@@ -80,14 +80,29 @@ def _fixed_keys(ds):
             sweep = {k: v for k, v in tables.pop("sweep", {}).items() if k != "transition"}
             swept |= set(sweep)
             first = {k: (v["start"] if isinstance(v, dict) else v[0]) for k, v in sweep.items() if v}
+            last = {k: (v.get("stop", v["start"]) if isinstance(v, dict) else v[-1]) for k, v in sweep.items() if v}
             try:  # at the first grid point: the defaults filled in (the swept keys are dropped below)
+                at_first, at_last = (_dotted(scene_at(tables, point).to_dict()) for point in (first, last))
                 tables = scene_at(tables, first).to_dict()
+                swept |= {k for k in at_first if at_first[k] != at_last.get(k)}  # derived from a swept key
             except (InputError, KeyError, TypeError, ValueError):
                 pass
     except (tomllib.TOMLDecodeError, TypeError):
         return {}, swept
-    fixed = {f"{t}.{k}": v for t, table in tables.items() if isinstance(table, dict) for k, v in table.items()}
-    return {k: v for k, v in fixed.items() if k not in swept}, swept
+    return {k: v for k, v in _dotted(tables).items() if k not in swept}, swept
+
+
+def _config_keys(ds):
+    """The dotted keys a phase dataset's config sets (its sweep's included)."""
+    try:
+        tables = tomllib.loads(ds.attrs.get("config", ""))
+    except tomllib.TOMLDecodeError:
+        return set()
+    return set(_dotted(tables)) | set(tables.get("sweep", {}))
+
+
+def _dotted(tables):
+    return {f"{t}.{k}": v for t, table in tables.items() if isinstance(table, dict) for k, v in table.items()}
 
 
 def fixed_parameters(ds):
@@ -126,6 +141,8 @@ def _fixed_pieces(ds):
         out += [f"h = {height:g} a where the wall is on"] if height is not None else []
     elif "wall.height" not in swept:
         out.append(f"h = {height:g} a" if height is not None and wall_on else "unbounded")
+    elif "wall.gap" in swept and get("wall.kind") == "channel" and "wall.height" not in _config_keys(ds):
+        out.append("at the centre plane")
     if get("wall.gap") is not None and wall_on and "wall.gap" not in swept:
         out.append(f"between walls {get('wall.gap'):g} a apart")
     if get("mesh.level") is not None:

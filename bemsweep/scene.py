@@ -232,7 +232,8 @@ class Flow:
 @dataclass(frozen=True)
 class Wall:
     height: float | None = key(None, "the centroid's height above the wall z = 0", units="a", lo=0.0, hi=1e3,
-                               lo_open=True, unset="unbounded flow (no wall)", example=3.0)
+                               lo_open=True, unset="unbounded flow (no wall); a channel's centre plane, wall.gap / 2",
+                               example=3.0)
     kind: str = key("plane", "the walls (bemsweep.boundaries): one plane wall z = 0, or a channel of two, "
                     "z = 0 at rest and z = wall.gap moving at gammadot wall.gap", choices=WALL_KINDS)
     gap: float | None = key(None, "a channel's width, between its walls", units="a", lo=0.0, hi=1e3, lo_open=True,
@@ -245,8 +246,6 @@ class Wall:
         if self.kind != "channel" and self.gap is not None:
             raise InputError(f"wall.gap = {self.gap!r}: only a channel has a second wall "
                              "(wall.kind = \"channel\")")
-        if self.kind == "channel" and self.height is None:
-            raise InputError(f"wall.height: a channel needs the centroid's height, in (0, wall.gap = {self.gap:g})")
         if self.gap is not None and self.height is not None and not self.height < self.gap:
             raise InputError(f"wall.height = {self.height:g}: the centroid must lie inside the channel, "
                              f"in (0, wall.gap = {self.gap:g})")
@@ -525,6 +524,9 @@ def scene_from_dict(data, source="scene"):
         tables[name] = cls(**kwargs)
     if "wall" not in tables:
         tables["wall"] = Wall(None)
+    wall = tables["wall"]
+    if wall.kind == "channel" and wall.height is None and isinstance(wall.gap, (int, float)) and wall.gap > 0:
+        tables["wall"] = dataclasses.replace(wall, height=wall.gap / 2)  # the centre plane, resolved
     return _with_default_step(Scene(**tables).check())
 
 

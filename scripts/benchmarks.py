@@ -410,7 +410,7 @@ def channel_step_table(level=2, steps=10):
     import multiprocessing
     import tempfile
 
-    from bemsweep.boundaries.channel import ChannelWalls
+    from bemsweep.boundaries.channel import REACH, ChannelWalls
 
     print(f"\n## Channel: a full-coupled step (ros2) at level {level} between two walls against the plane "
           "wall's (neo-Hookean prolate r = 0.8, Ca = 0.1, nu = 0.5, gamma_dot dt = 0.05)")
@@ -428,7 +428,7 @@ def channel_step_table(level=2, steps=10):
             os.environ["BEMSWEEP_CACHE_DIR"] = cache
             try:
                 t = time.perf_counter()
-                ChannelWalls(gap, 3.2 * 1.0).tables  # noqa: B018 - build it (a prolate r = 0.8's reach)
+                ChannelWalls(gap, REACH * 0.8 ** (-2 / 3)).tables  # noqa: B018 - build it (a prolate r = 0.8's reach)
                 print(f"{gap:8.2f} {time.perf_counter() - t:14.1f}")
             finally:
                 if old is None:

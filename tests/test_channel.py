@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bemsweep.boundaries import boundary_of
-from bemsweep.boundaries.channel import ChannelWalls
+from bemsweep.boundaries.channel import REACH, ChannelWalls
 from bemsweep.boundaries.plane import PlaneWall
 from bemsweep.boundaries.slit_fourier import WaveGrid, correction, remainder, remainder_stress
 from bemsweep.errors import InputError
@@ -18,7 +18,7 @@ from bemsweep.scene import scene_from_dict
 
 @pytest.fixture(scope="module")
 def channels():
-    return {H: ChannelWalls(H, 3.2) for H in (8.0, 16.0, 32.0, 64.0)}
+    return {H: ChannelWalls(H, REACH) for H in (8.0, 16.0, 32.0, 64.0)}
 
 
 def test_the_interpolated_kernels_against_the_fourier_reference(channels):
@@ -49,7 +49,7 @@ def test_the_interpolated_kernels_against_the_fourier_reference(channels):
 
 
 def sphere(H, h, level=2):
-    return RigidBodySolver(place(icosphere(level), height=h), boundary=ChannelWalls(H, 3.2))
+    return RigidBodySolver(place(icosphere(level), height=h), boundary=ChannelWalls(H, REACH))
 
 
 def test_a_free_sphere_at_the_midplane_moves_with_the_midplane_and_none_crosses_the_streamlines():
@@ -98,10 +98,11 @@ def test_the_scene_names_a_channel_and_its_errors_name_the_keys():
     assert isinstance(walls, ChannelWalls) and walls.walls == (0.0, 8.0)
     for tables, message in (({"wall": {"kind": "channel", "height": 2.0}}, r"^wall.gap: a channel"),
                             ({"wall": {"gap": 8.0, "height": 2.0}}, r"^wall.gap = 8.0: only a channel"),
-                            ({"wall": {"kind": "channel", "gap": 4.0, "height": 4.5}}, r"^wall.height = 4.5: the centroid"),
-                            ({"wall": {"kind": "channel", "gap": 4.0}}, r"^wall.height: a channel needs")):
+                            ({"wall": {"kind": "channel", "gap": 4.0, "height": 4.5}}, r"^wall.height = 4.5: the centroid")):
         with pytest.raises(InputError, match=message):
             scene_from_dict(tables)
+    centred = scene_from_dict({"wall": {"kind": "channel", "gap": 5.0}})  # no height: the centre plane
+    assert centred.wall.height == 2.5 and centred.to_dict()["wall"]["height"] == 2.5
     from bemsweep.dynamics import ParticleModel
 
     with pytest.raises(InputError, match=r"^wall.height = 7.5: the particle touches the wall"):  # the upper one
@@ -213,7 +214,7 @@ def test_a_free_sphere_moves_as_under_a_finite_plate_extrapolated_in_its_size(H,
     from finite_plate import extrapolated, mobility_under_plate
 
     body = place(icosphere(2), height=h)
-    channel = RigidBodySolver(body, boundary=ChannelWalls(H, 3.2)).mobility(shear_rate=1.0)
+    channel = RigidBodySolver(body, boundary=ChannelWalls(H, REACH)).mobility(shear_rate=1.0)
     plates = [mobility_under_plate(body, H, half) for half in (6.0, 12.0, 24.0)]
     U, ratio_U = extrapolated([p[0][0] for p in plates])
     Omega, ratio_Omega = extrapolated([p[1][1] for p in plates])

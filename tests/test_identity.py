@@ -123,8 +123,9 @@ FINGERPRINTS = {
     # taken 2026-12-24 when the Mooney-Rivlin solid came, at its revision 1
     "mooney_rivlin": ({"model_revision": 4, "full_coupling_revision": 2, "solid_revision": 1},
                       [1.9708583144578091, 2.0105879403122455, 15.875769423881593, 0.439039526327866, 4.179532619837219]),
-    # taken 2026-12-24 when the channel came, at its revision 1 (the rigid case between walls 8 a apart)
-    "channel": ({"model_revision": 4, "boundary_revision": 1},
+    # taken 2026-12-24 when the channel came, at its revision 1 (the rigid case between walls 8 a apart);
+    # revision 2 (tables reaching 4.5 semi-axes, not 3.2) moves a body only near the old reach, not this one
+    "channel": ({"model_revision": 4, "boundary_revision": 2},
                 [1.9465343418307615, 1.9999563178152648, 8.357317178905078, 0.3333333333333344, 4.1795326185943305]),
 }
 

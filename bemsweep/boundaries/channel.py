@@ -19,12 +19,16 @@ from bemsweep.user_cache import cache_root
 NODES = 21
 #: bumped with any change of the tables (it is in the cache's name)
 TABLE_REVISION = 1
+#: the tables reach this many of the body's largest semi-axes: a body stretched to 2.25x
+#: both ends (a neo-Hookean prolate at Ca 0.3 in a channel reached 1.64; at Ca 0.4 above one
+#: wall 2.2)
+REACH = 4.5
 
 
 class ChannelWalls(Boundary):
     name = "channel"
     label = "channel"
-    revision = 1
+    revision = 2  # 2: the tables reach 4.5 largest semi-axes, not 3.2
     mesh_keys = ("gap_ratio",)
     invariant = False
     # a step against unbounded flow's (the runner's ordering only): a level-2 neo-Hookean step
@@ -40,8 +44,7 @@ class ChannelWalls(Boundary):
     def build(cls, scene):
         from bemsweep.dynamics import reference_semi_axes
 
-        # a body stretched to 1.6x its largest semi-axis, both ends: the table's reach
-        return cls(scene.wall.gap, 3.2 * float(np.max(reference_semi_axes(scene.particle))))
+        return cls(scene.wall.gap, REACH * float(np.max(reference_semi_axes(scene.particle))))
 
     def distance(self, z):
         z = np.asarray(z, dtype=float)

@@ -8,6 +8,7 @@ import xarray as xr
 from bemsweep.errors import InputError
 from bemsweep.observables import PHASE_FIELDS
 from bemsweep.regimes import flag_attrs
+from bemsweep.scene import schema
 from bemsweep.sweep.config import TransitionSpec, point_id
 from bemsweep.sweep.strategy import Bisection, Results
 from bemsweep.trajectory import provenance, toml_dumps, unit_attrs
@@ -15,8 +16,18 @@ from bemsweep.trajectory import provenance, toml_dumps, unit_attrs
 #: the phase dataset's status codes: "missing" (no record yet), then a record's status
 STATUS = ("missing", "completed", "failed", "error")
 #: units in the flow's scales, as declared (the file's attributes: bemsweep.trajectory.unit_attrs)
-AXIS_UNITS = {"capillary_number": "1", "aspect_ratio": "1", "height": "a", "poisson_ratio": "1",
-              "orientation": "degree", "tilt": "degree", "level": "1", "dt": "1/gammadot", "t_end": "1/gammadot", "t_max": "1/gammadot"}
+_SCHEMA = {dotted: spec for dotted, _, spec in schema()}
+
+
+def axis_units(key):
+    """CF units of a swept scene key, from its declaration (bemsweep.scene's schema): "deg"
+    as CF's "degree", "1" for a count; None for a name or a switch."""
+    spec = _SCHEMA.get(key)
+    if spec is None or spec.boolean or (spec.choices is not None and not spec.integer):
+        return None
+    return {"deg": "degree"}.get(spec.units, spec.units) or "1"
+
+
 FIELDS = {
     "period": ("1/gammadot", "time for theta and D to repeat (a tumble: 180 degrees)"),
     "inclination_mean": ("degree", "mean inclination after the transient"),
@@ -126,7 +137,7 @@ def _point(results, pid):
 
 def _axis_attrs(axis):
     return {"long_name": axis.key, "sweep_key": axis.key,
-            **(unit_attrs(AXIS_UNITS[axis.name], axis.key) if axis.name in AXIS_UNITS else {})}
+            **(unit_attrs(axis_units(axis.key), axis.key) if axis_units(axis.key) else {})}
 
 
 def _axis_coord(axis, values):
@@ -176,7 +187,8 @@ def _transition(config, spec, brackets):
     what = f"{spec.axis} of the {spec.regimes[0]}-{spec.regimes[1]} transition"
 
     def described(long_name):
-        return unit_attrs(AXIS_UNITS[spec.name], long_name) if spec.name in AXIS_UNITS else {"long_name": long_name}
+        units = axis_units(spec.axis)
+        return unit_attrs(units, long_name) if units else {"long_name": long_name}
 
     coords = {a.name: _axis_coord(a, a.values) for a in others}
     return xr.Dataset({
