@@ -119,8 +119,8 @@ class SurfaceVelocitySolver:
         a = int phi f' dS, b = int phi u' dS for the unit point source at ``source``.
         An incompressible body's flux is zero instead, whatever its traction's uniform
         pressure (which the fluid cannot tell from its own pressure level): a = int phi n dS,
-        b = 0."""
-        if self.incompressible:
+        b = 0; so is any body's where the boundary conserves volume (between two walls)."""
+        if self.incompressible or self.boundary.conserves_volume:
             return self.disc.normal_weights.reshape(-1), np.zeros(3 * self.disc.ndof)
         pts, nrm, _ = self.mesh.rule(FLUX_DEGREE)
         u, f = self.boundary.point_source(self.source, pts.reshape(-1, 3), nrm.reshape(-1, 3), self.viscosity)

@@ -107,10 +107,6 @@ def test_the_scene_names_a_channel_and_its_errors_name_the_keys():
 
     with pytest.raises(InputError, match=r"^wall.height = 7.5: the particle touches the wall"):  # the upper one
         ParticleModel(scene_from_dict({"wall": {"kind": "channel", "gap": 8.0, "height": 7.5}})).initial_state()
-    with pytest.raises(InputError, match=r"point source between two walls"):
-        ParticleModel(scene_from_dict({"wall": {"kind": "channel", "gap": 8.0, "height": 4.0},
-                                       "flow": {"capillary_number": 0.1},
-                                       "effects": {"deformation_velocity": True}})).initial_state()
 
 
 def test_both_walls_are_drawn_around_the_outlines():
@@ -157,11 +153,12 @@ def test_the_remainders_assembly_is_its_pair_form_summed_by_the_far_rule(channel
     assert np.abs(A[rows] - expected[rows]).max() < 1e-13 * np.abs(expected[rows]).max()
 
 
-def _soft_sphere_run(wall, t_end=2.0):
-    """A neo-Hookean sphere (incompressible, Ca 0.1, full coupling) at level 1, gammadot dt 0.05."""
+def _soft_sphere_run(wall, t_end=2.0, particle=None):
+    """A soft sphere (by default neo-Hookean, incompressible; Ca 0.1, full coupling) at level
+    1, gammadot dt 0.05."""
     from bemsweep.dynamics import simulate
 
-    scene = scene_from_dict({"particle": {"material": "neo_hookean", "poisson_ratio": 0.5},
+    scene = scene_from_dict({"particle": particle or {"material": "neo_hookean", "poisson_ratio": 0.5},
                              "flow": {"capillary_number": 0.1}, "wall": wall,
                              "effects": {"deformation_velocity": True}, "mesh": {"level": 1},
                              "time": {"t_end": t_end, "dt": 0.05}})
@@ -221,3 +218,13 @@ def test_a_free_sphere_moves_as_under_a_finite_plate_extrapolated_in_its_size(H,
     assert 2.0 < ratio_U < 3.5 and 2.0 < ratio_Omega < 3.5, (ratio_U, ratio_Omega)
     assert abs(U / channel.velocity[0] - 1) < 2e-4, (U, channel.velocity[0])
     assert abs(Omega / channel.angular_velocity[1] - 1) < 3e-4, (Omega, channel.angular_velocity[1])
+
+
+def test_a_compressible_body_between_the_walls_keeps_its_volume():
+    """Between two walls a volume change would drive a Hele-Shaw flow whose pressure grows as
+    ln(rho), so the flux condition is zero flux whatever the solid: a compressible linear
+    sphere (nu 0.3, Ca 0.1, full coupling) keeps its volume to the corner flux's
+    discretisation (measured -2.1e-4 by t = 3, level 1; above one wall it loses 1%)."""
+    record = _soft_sphere_run({"kind": "channel", "gap": 8.0}, t_end=3.0, particle={"poisson_ratio": 0.3})
+    volume = np.array(record.volume)
+    assert abs(volume[-1] / volume[0] - 1) < 4e-4, volume[-1] / volume[0] - 1

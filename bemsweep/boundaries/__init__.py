@@ -12,7 +12,8 @@ which one a scene has:
   ``unresolved_gap`` (a stop once the gap outruns the mesh) and ``closes_gap`` (a shape
   update heading through a wall);
 - ``invariant``: the operators do not move with the body (no wall), so a rigid body is
-  solved once in its own frame;
+  solved once in its own frame; ``conserves_volume``: a body in it keeps its volume whatever
+  its solid (the flux condition is zero flux);
 - its cost (``cost_factor``: near-field work relative to unbounded flow, for the dry run's
   ordering; ``label`` in a cost class's description), its identity (``mesh_keys`` read
   only by it, ``revision``), and how it is drawn (``walls``, ``draw``).
@@ -48,6 +49,7 @@ class Boundary:
     revision = None  # in its points' identity; None: none (its ids predate boundary revisions)
     mesh_keys = ()  # the mesh keys only it reads: out of other boundaries' identity
     invariant = True  # the operators do not move with the body
+    conserves_volume = False  # a body keeps its volume whatever its solid: zero flux, not the point source's
     cost_factor = 1.0  # a step's near-field work relative to unbounded flow (the runner's ordering)
     walls = ()  # the heights z of its walls (planes z = const)
 

@@ -10,7 +10,7 @@ from functools import cached_property
 import numpy as np
 
 from bemsweep.boundaries import Boundary, ImagePart
-from bemsweep.errors import InputError, MeshError
+from bemsweep.errors import MeshError
 from bemsweep.user_cache import cache_root
 
 #: table nodes across the gap (z and z0), and the spacing in rho is the same: with the
@@ -57,18 +57,15 @@ class ChannelWalls(Boundary):
             raise MeshError(f"wall.gap: the body spans {np.hypot(*span):.3g} a across, past the "
                             f"{self.reach:.3g} a the channel's kernel table was built for")
 
-    def check_placement(self, mesh, scene):
-        from bemsweep.solids import SOLIDS
-
-        if scene.full_coupling and not SOLIDS[scene.particle.material].incompressible:
-            raise InputError(f"wall.kind = \"channel\": the full coupling of a compressible solid "
-                             f"(particle.material = {scene.particle.material!r}) needs the point source between "
-                             "two walls, which is not built; use an incompressible solid, the paper's split, or a "
-                             "rigid body")
-        super().check_placement(mesh, scene)
+    # A body changing its volume between the walls would push fluid to infinity through the slit,
+    # a Hele-Shaw flow whose pressure grows as -(6 mu Q / (pi H^3)) ln(rho): no finite traction
+    # does it, so the volume is conserved, and the pressure level by the body is the solid's
+    # own (the point source, whose pressure diverges so, is never needed)
+    conserves_volume = True
 
     def point_source(self, center, points, normals, viscosity=1.0):
-        raise InputError("wall.kind = \"channel\": the point source between two walls is not built")
+        raise NotImplementedError("between two walls a body's volume is conserved (conserves_volume): "
+                                  "the point source's flux condition does not apply")
 
     # ------------------------------------------------------------ the kernels
     def images(self, operator):
