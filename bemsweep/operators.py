@@ -340,6 +340,10 @@ def assemble(kernel, images, params, targets, geom, sing, far, opts):
     sing_ptr, sing_elem, sing_local, sing_u, sing_v, sing_w, sing_n = sing
     far_pts, far_nrm, far_w, far_phi, base_pts, base_w = far
     ndof, ratio, max_depth, mirror, second_mirror = opts
+    # the kernels' one parameter (a material constant, a wall's height) as a value: read from an
+    # array, which might alias the blocks the far field writes, it was reloaded in the vector
+    # loop and the upper wall's image cost 6x the lower one's
+    params = (params[0],)
     image_kernel, second_kernel = images
     mirrors = np.array([mirror, second_mirror])
     nt = targets.shape[0]
