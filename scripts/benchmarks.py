@@ -402,7 +402,7 @@ def _channel_case_step(wall, level, steps):
     return min((seconds(1 + steps) - seconds(1)) / steps for _ in range(2))
 
 
-def channel_step_table(level=2, steps=10):
+def channel_step_table(level=2, steps=10, rounds=3):
     """A full-coupled neo-Hookean step (ros2) between two walls against the plane wall's, each
     case in a fresh process (run in turn in one process, the cases slow each other by up to
     50%), and the remainder's table built from an empty cache."""
@@ -414,13 +414,16 @@ def channel_step_table(level=2, steps=10):
 
     print(f"\n## Channel: a full-coupled step (ros2) at level {level} between two walls against the plane "
           "wall's (neo-Hookean prolate r = 0.8, Ca = 0.1, nu = 0.5, gamma_dot dt = 0.05)")
-    print(f"{'case':>36} {'step ms':>8} {'/ plane':>8}")
-    plane = None
-    for label, wall in CHANNEL_CASES:
-        with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-            step = pool.submit(_channel_case_step, wall, level, steps).result()
-        plane = plane or step
-        print(f"{label:>36} {1e3 * step:8.1f} {step / plane:8.2f}")
+    print(f"{'case':>36} {'step ms':>8} {'/ plane':>8}   (least of {rounds} rounds that run the cases in turn: "
+          "the VM's speed wanders by 20%)")
+    best = {label: np.inf for label, _ in CHANNEL_CASES}
+    for _ in range(rounds):
+        for label, wall in CHANNEL_CASES:
+            with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+                best[label] = min(best[label], pool.submit(_channel_case_step, wall, level, steps).result())
+    plane = best[CHANNEL_CASES[0][0]]
+    for label, _ in CHANNEL_CASES:
+        print(f"{label:>36} {1e3 * best[label]:8.1f} {best[label] / plane:8.2f}")
     print(f"{'gap H':>8} {'table build s':>14}")
     for gap in (6.0, 3.33):
         with tempfile.TemporaryDirectory() as cache:
