@@ -184,8 +184,8 @@ def test_a_soft_sphere_migrates_to_the_centre_plane_and_one_on_it_stays_there(mi
     assert 0.018 < below[-1] < 0.022, below[-1]
     # the symmetry holds to the solid's Newton tolerance (1e-6 of the residual), where the
     # solver's path puts it: |U_z| on the plane 4.8e-10 and the two drifts opposite to 8e-8
-    # on a warm numba cache, 6.4e-6 and 4.4e-5 on a cold one (a fresh clone; the rounding of
-    # freshly compiled code tips a Newton stop): all against the drift's 2e-2
+    # on a warm numba cache, 6.4e-6 and 4.4e-5 on a cold one (a fresh clone: its runs differ from
+    # a warm cache's at the solver's tolerance, not traced): all against the drift's 2e-2
     assert np.abs(centre).max() < 2e-5, np.abs(centre).max()
     assert np.abs(np.array(migration[2.0].centroid)[:, 2] - 2.0).max() < 5e-5
     assert np.abs(above + below).max() < 1e-4, np.abs(above + below).max()
