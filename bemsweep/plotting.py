@@ -82,8 +82,8 @@ def _fixed_keys(ds):
             first = {k: (v["start"] if isinstance(v, dict) else v[0]) for k, v in sweep.items() if v}
             last = {k: (v.get("stop", v["start"]) if isinstance(v, dict) else v[-1]) for k, v in sweep.items() if v}
             try:  # at the first grid point: the defaults filled in (the swept keys are dropped below)
-                at_first, at_last = (_dotted(scene_at(tables, point).to_dict()) for point in (first, last))
-                tables = scene_at(tables, first).to_dict()
+                raw, tables = tables, scene_at(tables, first).to_dict()
+                at_first, at_last = _dotted(tables), _dotted(scene_at(raw, last).to_dict())
                 swept |= {k for k in at_first if at_first[k] != at_last.get(k)}  # derived from a swept key
             except (InputError, KeyError, TypeError, ValueError):
                 pass
