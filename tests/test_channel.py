@@ -230,3 +230,17 @@ def test_a_compressible_body_between_the_walls_keeps_its_volume():
     record = _soft_sphere_run({"kind": "channel", "gap": 8.0}, t_end=3.0, particle={"poisson_ratio": 0.3})
     volume = np.array(record.volume)
     assert abs(volume[-1] / volume[0] - 1) < 4e-4, volume[-1] / volume[0] - 1
+
+
+def test_a_map_across_channel_widths_says_the_body_sits_at_the_centre_plane():
+    """The centroid's height follows the swept gap (wall.height unset in a channel: H / 2), so
+    the title names the centre plane instead of the first point's height."""
+    import xarray as xr
+
+    from bemsweep.plotting import _fixed_pieces
+
+    config = '[wall]\nkind = "channel"\ngap = 8.0\n[sweep]\n"wall.gap" = [16.0, 4.0]\n"flow.capillary_number" = [0.1, 0.2]\n'
+    ds = xr.Dataset({"regime": (("gap", "capillary_number"), np.zeros((2, 2), np.int8))}, attrs={"config": config})
+    ds["gap"].attrs["sweep_key"] = "wall.gap"
+    pieces = _fixed_pieces(ds)
+    assert "at the centre plane" in pieces and not any(p.startswith("h = ") for p in pieces), pieces
