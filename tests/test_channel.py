@@ -153,32 +153,54 @@ def test_the_remainders_assembly_is_its_pair_form_summed_by_the_far_rule(channel
     assert np.abs(A[rows] - expected[rows]).max() < 1e-13 * np.abs(expected[rows]).max()
 
 
-def _soft_sphere_run(wall, t_end=2.0, particle=None):
-    """A soft sphere (by default neo-Hookean, incompressible; Ca 0.1, full coupling) at level
-    1, gammadot dt 0.05."""
+def soft_sphere(gap, height, t_end=2.0, poisson_ratio=0.5):
+    """A soft sphere (neo-Hookean at nu 0.5, else the linear solid; Ca 0.1, full coupling) at
+    level 1, gammadot dt 0.05, between walls ``gap`` apart (None: unbounded) at ``height``
+    (None: the centre plane): the recorded series the tests read, as arrays."""
     from bemsweep.dynamics import simulate
 
-    scene = scene_from_dict({"particle": particle or {"material": "neo_hookean", "poisson_ratio": 0.5},
-                             "flow": {"capillary_number": 0.1}, "wall": wall,
+    particle = ({"material": "neo_hookean", "poisson_ratio": 0.5} if poisson_ratio == 0.5
+                else {"poisson_ratio": poisson_ratio})
+    wall = {} if gap is None else {"kind": "channel", "gap": gap, **({} if height is None else {"height": height})}
+    scene = scene_from_dict({"particle": particle, "flow": {"capillary_number": 0.1}, "wall": wall,
                              "effects": {"deformation_velocity": True}, "mesh": {"level": 1},
                              "time": {"t_end": t_end, "dt": 0.05}})
     record, status, reason, _ = simulate(scene)
     assert status == "completed", reason
-    return record
+    return {name: np.array(getattr(record, name))
+            for name in ("time", "velocity", "centroid", "taylor_deformation", "inclination", "volume")}
 
 
-@pytest.fixture(scope="module")
-def migration():
-    return {h: _soft_sphere_run({"kind": "channel", "gap": 4.0, "height": h}) for h in (1.6, 2.0, 2.4)}
+#: the soft runs of this module by test, (gap, height, t_end, poisson_ratio) each, 4-8 s apiece
+SOFT_RUNS = {
+    "test_a_soft_sphere_migrates_to_the_centre_plane_and_one_on_it_stays_there":
+        [(4.0, h, 2.0, 0.5) for h in (1.6, 2.0, 2.4)],
+    "test_confinement_deforms_the_soft_sphere_more_and_tilts_it_less_as_a_over_H_cubed":
+        [(None, None, 2.0, 0.5), (8.0, None, 2.0, 0.5), (16.0, None, 2.0, 0.5)],
+    "test_a_compressible_body_between_the_walls_keeps_its_volume": [(8.0, None, 3.0, 0.3)],
+}
 
 
-def test_a_soft_sphere_migrates_to_the_centre_plane_and_one_on_it_stays_there(migration):
+@pytest.fixture(scope="module", autouse=True)
+def soft(request):
+    """The selected tests' soft runs, two at a time beside the test process (tests/background.py),
+    started with the module's first test."""
+    from background import Background, selected_items
+
+    keys = [key for item in selected_items(request) for key in SOFT_RUNS.get(item.originalname, [])]
+    background = Background(soft_sphere, keys, workers=2)
+    yield background
+    background.close()
+
+
+def test_a_soft_sphere_migrates_to_the_centre_plane_and_one_on_it_stays_there(soft):
     """Deformation breaks the reversibility that holds a rigid sphere on its streamline: a
     soft one drifts to the centre plane (2a/H = 0.5); on the plane it stays by the symmetry
     (x, z) -> (-x, H - z), which also makes the drifts from h and H - h opposite."""
-    below, centre, above = (np.array(migration[h].velocity)[:, 2] for h in (1.6, 2.0, 2.4))
-    heights = np.array(migration[1.6].centroid)[:, 2]
-    settled = np.array(migration[1.6].time) >= 0.5
+    migration = {h: soft[4.0, h, 2.0, 0.5] for h in (1.6, 2.0, 2.4)}
+    below, centre, above = (migration[h]["velocity"][:, 2] for h in (1.6, 2.0, 2.4))
+    heights = migration[1.6]["centroid"][:, 2]
+    settled = migration[1.6]["time"] >= 0.5
     assert np.all(below[settled] > 0.0) and np.all(np.diff(heights) >= 0.0)
     # regression value (this code at level 1, b9699c5): 0.01987 gammadot a at t = 2
     assert 0.018 < below[-1] < 0.022, below[-1]
@@ -187,18 +209,18 @@ def test_a_soft_sphere_migrates_to_the_centre_plane_and_one_on_it_stays_there(mi
     # on a warm numba cache, 6.4e-6 and 4.4e-5 on a cold one (a fresh clone: its runs differ from
     # a warm cache's at the solver's tolerance, not traced): all against the drift's 2e-2
     assert np.abs(centre).max() < 2e-5, np.abs(centre).max()
-    assert np.abs(np.array(migration[2.0].centroid)[:, 2] - 2.0).max() < 5e-5
+    assert np.abs(migration[2.0]["centroid"][:, 2] - 2.0).max() < 5e-5
     assert np.abs(above + below).max() < 1e-4, np.abs(above + below).max()
 
 
-def test_confinement_deforms_the_soft_sphere_more_and_tilts_it_less_as_a_over_H_cubed():
+def test_confinement_deforms_the_soft_sphere_more_and_tilts_it_less_as_a_over_H_cubed(soft):
     """At the centre plane, D rises and the inclination falls with confinement 2a/H and both
     tend to the unbounded values as H grows, as (a/H)^3 (measured at 2a/H = 0.125, 0.25:
     D + 4.2e-4, + 3.26e-3 on the unbounded 0.1234; the inclination - 0.026, - 0.205 degree)."""
-    free = _soft_sphere_run({})
-    runs = {H: _soft_sphere_run({"kind": "channel", "gap": H, "height": H / 2}) for H in (8.0, 16.0)}
-    dD = {H: float(r.taylor_deformation[-1] - free.taylor_deformation[-1]) for H, r in runs.items()}
-    dtheta = {H: float(r.inclination[-1] - free.inclination[-1]) for H, r in runs.items()}
+    free = soft[None, None, 2.0, 0.5]
+    runs = {H: soft[H, None, 2.0, 0.5] for H in (8.0, 16.0)}
+    dD = {H: float(r["taylor_deformation"][-1] - free["taylor_deformation"][-1]) for H, r in runs.items()}
+    dtheta = {H: float(r["inclination"][-1] - free["inclination"][-1]) for H, r in runs.items()}
     assert all(v > 0 for v in dD.values()) and all(v < 0 for v in dtheta.values())
     orders = np.log2(dD[8.0] / dD[16.0]), np.log2(dtheta[8.0] / dtheta[16.0])  # measured 2.96, 2.98
     assert all(2.5 < p < 3.5 for p in orders), orders
@@ -222,13 +244,12 @@ def test_a_free_sphere_moves_as_under_a_finite_plate_extrapolated_in_its_size(H,
     assert abs(Omega / channel.angular_velocity[1] - 1) < 3e-4, (Omega, channel.angular_velocity[1])
 
 
-def test_a_compressible_body_between_the_walls_keeps_its_volume():
+def test_a_compressible_body_between_the_walls_keeps_its_volume(soft):
     """Between two walls a volume change would drive a Hele-Shaw flow whose pressure grows as
     ln(rho), so the flux condition is zero flux whatever the solid: a compressible linear
     sphere (nu 0.3, Ca 0.1, full coupling) keeps its volume to the corner flux's
     discretisation (measured -2.1e-4 by t = 3, level 1; above one wall it loses 1%)."""
-    record = _soft_sphere_run({"kind": "channel", "gap": 8.0}, t_end=3.0, particle={"poisson_ratio": 0.3})
-    volume = np.array(record.volume)
+    volume = soft[8.0, None, 3.0, 0.3]["volume"]
     assert abs(volume[-1] / volume[0] - 1) < 4e-4, volume[-1] / volume[0] - 1
 
 
