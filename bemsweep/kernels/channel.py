@@ -105,18 +105,18 @@ def _width(params):
 
 
 @nb.njit(**_JIT)
-def _narrowed(params, height, at_source, out):
+def _narrowed(params, height, at_source, out, n_used):
     """The table at one height by the 6-point rule, (other height, rho, padded component)
     flat in ``out``: the field point's height (``at_source`` False) or the force's.  An
     assembly's target fixes one of the two heights, so this is done once per target and
     each pair interpolates in two dimensions only (36 nodes, not 216: the same sums,
-    reordered)."""
+    reordered).  Only the first ``n_used`` rho nodes are filled (those the pairs reach)."""
     n_rho, n_z = int(params[1]), int(params[2])
     C, P = _width(params)
     i, w = _stencil(height, params[4], n_z)
     out[:] = 0.0
     for j in range(n_z):
-        for r in range(n_rho):
+        for r in range(min(n_used, n_rho)):
             o = (j * n_rho + r) * P
             for b in range(STENCIL):
                 if at_source:  # z = j, z0 = i + b
@@ -203,7 +203,7 @@ def remainder_pair(kind, x, y, n, params):
     n_rho, n_z = int(params[1]), int(params[2])
     _, P = _width(params)
     narrow = np.empty(n_rho * n_z * P)
-    _narrowed(params, x[2], kind >= TRACTION, narrow)
+    _narrowed(params, x[2], kind >= TRACTION, narrow, n_rho)
     return _remainder(kind, params, narrow, np.empty(STENCIL * P), np.empty(P), x[0], x[1], y[0], y[1], y[2], n[0], n[1], n[2])
 
 
@@ -217,6 +217,17 @@ def assemble_remainder(kind, params, targets, far_pts, far_nrm, far_w, far_phi, 
     nt = targets.shape[0]
     ne, nq = far_w.shape
     nloc = far_phi.shape[1]
+    # the rho nodes any pair's stencil reads: the points' horizontal extent, plus the stencil
+    lo0 = hi0 = targets[0, 0]
+    lo1 = hi1 = targets[0, 1]
+    for t in range(nt):
+        lo0, hi0 = min(lo0, targets[t, 0]), max(hi0, targets[t, 0])
+        lo1, hi1 = min(lo1, targets[t, 1]), max(hi1, targets[t, 1])
+    for e in range(ne):
+        for q in range(nq):
+            lo0, hi0 = min(lo0, far_pts[e, q, 0]), max(hi0, far_pts[e, q, 0])
+            lo1, hi1 = min(lo1, far_pts[e, q, 1]), max(hi1, far_pts[e, q, 1])
+    n_used = int(np.ceil(np.hypot(hi0 - lo0, hi1 - lo1) / params[3])) + STENCIL
     A = np.zeros((3 * nt, 3 * ndof))
     for t in nb.prange(nt):
         narrow = np.empty(n_rho * n_z * P)
@@ -224,7 +235,7 @@ def assemble_remainder(kind, params, targets, far_pts, far_nrm, far_w, far_phi, 
         vals = np.empty(P)
         acc = np.empty((nloc, 9))
         x0, x1, x2 = targets[t, 0], targets[t, 1], targets[t, 2]
-        _narrowed(params, x2, kind >= TRACTION, narrow)
+        _narrowed(params, x2, kind >= TRACTION, narrow, n_used)
         for e in range(ne):
             acc[:] = 0.0
             for q in range(nq):
