@@ -183,12 +183,13 @@ SOFT_RUNS = {
 
 @pytest.fixture(scope="module", autouse=True)
 def soft(request):
-    """The selected tests' soft runs, two at a time beside the test process (tests/background.py),
-    started with the module's first test."""
+    """The selected tests' soft runs, one at a time beside the test process (tests/background.py),
+    started with the module's first test: one worker, as the module's other tests keep the
+    other core (two made its kernel checks 2x slower on 2 cores)."""
     from background import Background, selected_items
 
     keys = [key for item in selected_items(request) for key in SOFT_RUNS.get(item.originalname, [])]
-    background = Background(soft_sphere, keys, workers=2)
+    background = Background(soft_sphere, keys, workers=1)
     yield background
     background.close()
 
